@@ -1,0 +1,3 @@
+from hsiopt.cli import main
+
+raise SystemExit(main())

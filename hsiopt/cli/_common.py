@@ -1,0 +1,121 @@
+"""Helpers shared by the subcommand modules (standard library only at import time)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from typing import Any
+
+
+class CliParser(argparse.ArgumentParser):
+    """ArgumentParser whose usage errors are one line on stderr and exit status 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def add_json_flag(parser: argparse.ArgumentParser) -> None:
+    """Add the ``--json`` flag every analysis command takes."""
+    parser.add_argument(
+        "--json", action="store_true", help="print exactly one JSON object on stdout"
+    )
+
+
+def emit(args: argparse.Namespace, payload: dict[str, Any], text: str | None = None) -> int:
+    """Print ``payload`` as one JSON object (``--json``) or ``text`` (default: key: value lines).
+
+    NaN and infinities become JSON ``null``; numpy types are converted.
+    """
+    from hsiopt.io import dumps_json, to_jsonable
+
+    if getattr(args, "json", False):
+        sys.stdout.write(dumps_json(payload) + "\n")
+    else:
+        if text is None:
+            lines = []
+            for key, value in to_jsonable(payload).items():
+                if isinstance(value, list) and len(value) > 8:
+                    value = f"[{len(value)} values]"
+                lines.append(f"{key}: {value}")
+            text = "\n".join(lines)
+        sys.stdout.write(text.rstrip("\n") + "\n")
+    sys.stdout.flush()
+    return 0
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    value = finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return value
+
+
+def nonnegative_float(text: str) -> float:
+    """argparse type: a finite number >= 0."""
+    value = finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return value
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
+    return value
+
+
+def nonnegative_int(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return value
+
+
+def report_error(args: argparse.Namespace, exc: BaseException) -> int:
+    """Print one line for ``exc`` on stderr and return the exit status.
+
+    Input problems (:class:`hsiopt.errors.HsioptError`, ``OSError`` on a file the user named)
+    give status 2; anything else is an internal error (status 1), still on one line. Set
+    ``HSIOPT_DEBUG=1`` to see the traceback instead.
+    """
+    from hsiopt.errors import HsioptError
+
+    command = getattr(args, "command_path", None) or getattr(args, "command", None) or ""
+    prog = f"hsiopt {command}".strip()
+    if isinstance(exc, HsioptError):
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"{prog}: error: {message}", file=sys.stderr)
+        return 2
+    if isinstance(exc, OSError):
+        where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
+        print(f"{prog}: error: cannot access{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    message = str(exc).splitlines()[0] if str(exc) else ""
+    print(
+        f"{prog}: internal error: {type(exc).__name__}: {message} "
+        "(please report; HSIOPT_DEBUG=1 shows the traceback)",
+        file=sys.stderr,
+    )
+    return 1

@@ -1,0 +1,39 @@
+"""Exceptions raised by hsiopt.
+
+Every error that bad *input* can cause derives from :class:`HsioptError`. The command line maps
+these to one line on stderr and exit status 2; library users can catch the specific class.
+"""
+
+from __future__ import annotations
+
+
+class HsioptError(Exception):
+    """Base class of every input-related error raised by hsiopt."""
+
+
+class InputError(HsioptError, ValueError):
+    """A value, array or file has the wrong shape, type or content (NaN, inf, empty, ...)."""
+
+
+class FileFormatError(InputError):
+    """A file cannot be read, is damaged, or is of a foreign or unsupported format version."""
+
+
+class PolygonError(InputError):
+    """A polygon is not usable as a formation shape (too few vertices, self-intersecting, ...)."""
+
+
+class DisconnectedGraphError(HsioptError, ValueError):
+    """A communication graph is disconnected where connectivity (Assumption 1) is required."""
+
+
+class ProblemError(InputError):
+    """A switched-LQR or planning problem is ill-posed (shapes disagree, Q not PSD, R not PD, ...)."""
+
+
+class SolverError(HsioptError, RuntimeError):
+    """A numerical solver failed or returned a status that cannot be trusted."""
+
+
+class DeviceError(HsioptError, RuntimeError):
+    """The armband cannot be found, connected to, or keeps failing."""

@@ -1,0 +1,180 @@
+"""Small, dependency-light readers and writers shared by the command line and the studies.
+
+Only numpy is imported here. Every reader validates what it returns (finite numbers, the expected
+number of columns) and raises :class:`hsiopt.errors.InputError` or
+:class:`hsiopt.errors.FileFormatError` with a message that names the file and, where it applies,
+the line.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hsiopt.errors import FileFormatError, InputError
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def read_points_csv(path: str | os.PathLike, columns: int = 2, name: str = "points") -> np.ndarray:
+    """Read a CSV of points, one per row, with an optional header row.
+
+    Parameters
+    ----------
+    path : path-like
+        CSV file. Blank lines and lines starting with ``#`` are ignored. The first non-comment row
+        may be a header (any row whose fields are not all numbers).
+    columns : int
+        Required number of numeric columns.
+    name : str
+        What the points are, for error messages.
+
+    Returns
+    -------
+    points : ndarray, shape (n, columns)
+
+    Raises
+    ------
+    FileFormatError
+        The file cannot be opened or a row is malformed (the message names the line).
+    InputError
+        A value is NaN or infinite, or there are no rows.
+    """
+    path = Path(path)
+    try:
+        handle = path.open(newline="")
+    except OSError as exc:
+        raise FileFormatError(f"cannot read {name} file {str(path)!r}: {exc.strerror}") from None
+    rows: list[list[float]] = []
+    with handle:
+        reader = csv.reader(handle)
+        seen_data = False
+        try:
+            for lineno, row in enumerate(reader, start=1):
+                fields = [f.strip() for f in row]
+                if not fields or all(f == "" for f in fields) or fields[0].startswith("#"):
+                    continue
+                if not seen_data and not all(_is_number(f) for f in fields if f != ""):
+                    seen_data = True  # header row
+                    continue
+                seen_data = True
+                if len(fields) != columns:
+                    raise FileFormatError(
+                        f"{path}: line {lineno}: expected {columns} columns, found {len(fields)}"
+                    )
+                try:
+                    values = [float(f) for f in fields]
+                except ValueError:
+                    raise FileFormatError(
+                        f"{path}: line {lineno}: non-numeric value in {fields!r}"
+                    ) from None
+                if not all(math.isfinite(v) for v in values):
+                    raise InputError(f"{path}: line {lineno}: NaN or infinite value {fields!r}")
+                rows.append(values)
+        except UnicodeDecodeError:
+            raise FileFormatError(f"{path}: not a text CSV file") from None
+        except csv.Error as exc:
+            raise FileFormatError(f"{path}: malformed CSV: {exc}") from None
+    if not rows:
+        raise InputError(f"{path}: no {name} found")
+    return np.asarray(rows, dtype=float)
+
+
+def write_points_csv(path: str | os.PathLike, points: np.ndarray, header: tuple[str, ...] = ("x", "y")) -> None:
+    """Write an (n, k) array as CSV with a header row (full float precision)."""
+    points = np.asarray(points, dtype=float)
+    with Path(path).open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        for row in points:
+            writer.writerow([repr(float(v)) for v in row])
+
+
+def parse_pair(text: str, name: str = "pair") -> tuple[float, float]:
+    """Parse ``"x,y"`` into two finite floats."""
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != 2:
+        raise InputError(f"{name} must be two numbers 'x,y', got {text!r}")
+    try:
+        x, y = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise InputError(f"{name} must be two numbers 'x,y', got {text!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise InputError(f"{name} must be finite, got {text!r}")
+    return x, y
+
+
+def parse_polygon(text: str) -> np.ndarray:
+    """Parse ``"x1,y1;x2,y2;..."`` into an (n, 2) array of vertices (not validated as a polygon)."""
+    chunks = [c for c in (c.strip() for c in text.split(";")) if c]
+    if not chunks:
+        raise InputError("polygon is empty: give vertices as 'x1,y1;x2,y2;...'")
+    return np.array([parse_pair(c, name=f"polygon vertex {k + 1}") for k, c in enumerate(chunks)])
+
+
+def require_finite(array: Any, name: str, shape: tuple[int | None, ...] | None = None) -> np.ndarray:
+    """Return ``array`` as a float ndarray, checking finiteness and (optionally) its shape.
+
+    ``shape`` entries that are ``None`` match any size.
+    """
+    try:
+        out = np.asarray(array, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be numeric") from None
+    if shape is not None:
+        if out.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, out.shape)):
+            want = "x".join("n" if s is None else str(s) for s in shape)
+            raise InputError(f"{name} must have shape {want}, got {'x'.join(map(str, out.shape))}")
+    if not np.all(np.isfinite(out)):
+        raise InputError(f"{name} contains NaN or infinite values")
+    return out
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Convert numpy scalars/arrays to Python types; NaN and +-inf become ``None`` (JSON null)."""
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        value = float(obj)
+        return value if math.isfinite(value) else None
+    return obj
+
+
+def dumps_json(obj: Any, indent: int | None = None) -> str:
+    """Serialise ``obj`` strictly (no NaN/Infinity tokens) after :func:`to_jsonable`."""
+    return json.dumps(to_jsonable(obj), indent=indent, allow_nan=False)
+
+
+def load_json(path: str | os.PathLike, name: str = "JSON") -> Any:
+    """Load a JSON file, raising :class:`FileFormatError` with the file name on any failure."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise FileFormatError(f"cannot read {name} file {str(path)!r}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise FileFormatError(f"{path}: not a text file") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise FileFormatError(f"{path}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
