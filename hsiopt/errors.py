@@ -28,7 +28,7 @@ class DisconnectedGraphError(HsioptError, ValueError):
 
 
 class ProblemError(InputError):
-    """A switched-LQR or planning problem is ill-posed (shapes disagree, Q not PSD, R not PD, ...)."""
+    """A switched-LQR or planning problem is ill-posed (shapes disagree, Q not PSD, R not PD)."""
 
 
 class SolverError(HsioptError, RuntimeError):

@@ -92,7 +92,9 @@ def read_points_csv(path: str | os.PathLike, columns: int = 2, name: str = "poin
     return np.asarray(rows, dtype=float)
 
 
-def write_points_csv(path: str | os.PathLike, points: np.ndarray, header: tuple[str, ...] = ("x", "y")) -> None:
+def write_points_csv(
+    path: str | os.PathLike, points: np.ndarray, header: tuple[str, ...] = ("x", "y")
+) -> None:
     """Write an (n, k) array as CSV with a header row (full float precision)."""
     points = np.asarray(points, dtype=float)
     with Path(path).open("w", newline="") as handle:
