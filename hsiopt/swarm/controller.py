@@ -1,0 +1,695 @@
+"""The decentralized second-order formation controller (Problem 4, eqs. sc_ind and sc_ss).
+
+Each agent i has position p_i, velocity v_i (so p_i(t+1) = p_i(t) + v_i(t)), an estimate c_i of the
+swarm centroid and the previous position q_i = p_i(t-1). With ``P = D^{-1} L`` (the random-walk
+Laplacian of the mode's communication graph) and ``W`` its Metropolis weights, one step is
+
+    p(t+1) = p + v
+    c(t+1) = W c + p - q                                  (FODAC dynamic consensus)
+    v(t+1) = -alpha P (p + v) + s alpha P z R(theta) - k_p (c(t+1) - c_d)
+    q(t+1) = p
+
+i.e. ``p(t+2) = (I - alpha P) p(t+1) + s alpha P z R(theta) - k_p (c(t+1) - c_d)``: Jacobi
+over-relaxation (JOR) of ``p - s z R`` towards consensus, plus centroid feedback through the
+distributed estimate. This is eq. (sc_ind) read with v_j (not v_i) inside the neighbour sum, as
+DESIGN.md corrects it; stacking X = [p; v; c; q] gives exactly eq. (sc_ss),
+``X(t+1) = A X(t) + F`` (row 2 of A expands ``-k_p c(t+1) = -k_p (W c + p - q)``).
+
+Conventions: positions are rows of an (M, 2) array (the two coordinates are two columns, i.e. the
+paper's n = 2 identical copies of the dynamics); ``z R(theta)`` rotates every row of ``z``
+counter-clockwise by ``theta`` radians; ``z`` is centred (sum_i z_i = 0) -- :class:`FormationGoal`
+centres it.
+
+The FODAC invariant
+-------------------
+Because W is doubly stochastic, ``sum_i (c_i(t) - q_i(t))`` never changes. At the equilibrium the
+estimates agree (c_i = gamma) and gamma = c_d, so the swarm settles with centroid
+``c_d - (1/M) sum_i (c_i(0) - q_i(0))``: it reaches the commanded centroid only if the estimator
+starts right, ``c_i(0) = p_i(0)`` and ``q(0) = p(0)`` (the default of :func:`initial_state`). The
+matrix A therefore always has the eigenvalue 1 (left eigenvector [0, 0, 1, -1] (x) 1); Theorem 1's
+"from any initial condition" is false for the estimator part. See :mod:`hsiopt.swarm.stability`.
+
+Two implementations are provided and agree to rounding error on every step:
+
+- :func:`step_local` -- every agent updates from its own state and the :class:`AgentMessage` each
+  neighbour broadcasts (a readable reference; Python loops);
+- :func:`step_stacked` / :class:`StackedController` -- the stacked sparse form, two sparse
+  matrix products per step (``P @ (p + v)`` and ``W @ c``) plus a few vector operations.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import scipy.sparse as sp
+
+from hsiopt.errors import DisconnectedGraphError, InputError, SolverError
+from hsiopt.graphs.disk import DiskGraph, disk_graph
+from hsiopt.io import require_finite
+
+__all__ = [
+    "AgentMessage",
+    "ControllerDivergedError",
+    "ControllerGains",
+    "ExecutionTrace",
+    "FormationGoal",
+    "StackedController",
+    "SwarmState",
+    "agent_update",
+    "broadcast_messages",
+    "centroid_offset_from_invariant",
+    "converged",
+    "desired_state",
+    "estimator_invariant",
+    "execute_goal",
+    "forcing_term",
+    "initial_state",
+    "rotation_matrix",
+    "step_local",
+    "step_stacked",
+    "system_matrix",
+]
+
+
+class ControllerDivergedError(SolverError):
+    """The closed loop diverged (non-finite or exploding states); the gains are outside the
+    stable set for this graph (see :func:`hsiopt.swarm.stability.analyze_stability`)."""
+
+
+def rotation_matrix(theta: float) -> np.ndarray:
+    """The 2x2 matrix R(theta) acting on row vectors: ``z @ R`` rotates each row counter-clockwise.
+
+    ``R = [[cos, sin], [-sin, cos]]`` (the transpose of the usual column-vector rotation).
+    """
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[c, s], [-s, c]])
+
+
+# ---------------------------------------------------------------------------------------- goal
+@dataclass(frozen=True, eq=False)
+class FormationGoal:
+    """One interpreter command v^s(l) = (z, s, theta, c, nu) for the controller.
+
+    The commanded formation is ``target_positions = 1 c + s z R(theta)``.
+
+    Parameters
+    ----------
+    shape : array_like, shape (M, 2)
+        Agent slots z (world units at scale 1). Centred on construction (the mean is removed).
+    scale : float
+        Scale s > 0 (dimensionless).
+    theta : float
+        Rotation in radians, counter-clockwise.
+    centroid : tuple of 2 floats
+        Commanded centroid c_d (world units).
+    radius : float
+        Communication radius nu of the mode (world units); the graph of the mode is the nu-disk
+        graph of ``target_positions`` (or of the current positions, see :func:`execute_goal`).
+    """
+
+    shape: np.ndarray
+    scale: float = 1.0
+    theta: float = 0.0
+    centroid: tuple[float, float] | np.ndarray = (0.0, 0.0)
+    radius: float = 1.0
+
+    def __post_init__(self):
+        z = require_finite(self.shape, "formation shape z", shape=(None, 2))
+        if z.shape[0] < 1:
+            raise InputError("formation shape z must have at least one agent")
+        z = z - z.mean(axis=0)
+        z.setflags(write=False)
+        object.__setattr__(self, "shape", z)
+        for name in ("scale", "theta", "radius"):
+            value = getattr(self, name)
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise InputError(f"formation goal {name} must be a number") from None
+            if not math.isfinite(value):
+                raise InputError(f"formation goal {name} must be finite, got {value!r}")
+            object.__setattr__(self, name, value)
+        if self.scale <= 0:
+            raise InputError(f"formation goal scale must be > 0, got {self.scale!r}")
+        if self.radius <= 0:
+            raise InputError(f"communication radius must be > 0, got {self.radius!r}")
+        centroid = require_finite(self.centroid, "commanded centroid", shape=(2,))
+        centroid.setflags(write=False)
+        object.__setattr__(self, "centroid", centroid)
+
+    @property
+    def n_agents(self) -> int:
+        """Number of agents M."""
+        return self.shape.shape[0]
+
+    @property
+    def target_offsets(self) -> np.ndarray:
+        """s z R(theta), shape (M, 2): the commanded formation relative to its centroid."""
+        return self.scale * self.shape @ rotation_matrix(self.theta)
+
+    @property
+    def target_positions(self) -> np.ndarray:
+        """1 c_d + s z R(theta), shape (M, 2): where the agents should end up."""
+        return self.centroid[None, :] + self.target_offsets
+
+    @property
+    def formation_size(self) -> float:
+        """RMS distance of the target slots from the centroid, sqrt(mean_i ||s z_i R||^2)."""
+        return float(np.sqrt(np.mean(np.sum(self.target_offsets**2, axis=1))))
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """Gains of eq. (sc_ind).
+
+    Parameters
+    ----------
+    alpha : float
+        JOR gain alpha > 0 (the paper takes alpha in (0, 1); default 0.15).
+    kp : float
+        Centroid feedback gain k_p >= 0 (default 0.03). Theorem 1 asks k_p < delta1 delta2 / 2;
+        the exact stable range is much larger, see :mod:`hsiopt.swarm.stability`.
+    """
+
+    alpha: float = 0.15
+    kp: float = 0.03
+
+    def __post_init__(self):
+        for name in ("alpha", "kp"):
+            value = getattr(self, name)
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise InputError(f"controller gain {name} must be a number") from None
+            if not math.isfinite(value):
+                raise InputError(f"controller gain {name} must be finite, got {value!r}")
+            object.__setattr__(self, name, value)
+        if self.alpha <= 0:
+            raise InputError(f"controller gain alpha must be > 0, got {self.alpha!r}")
+        if self.kp < 0:
+            raise InputError(f"controller gain kp must be >= 0, got {self.kp!r}")
+
+
+# --------------------------------------------------------------------------------------- state
+@dataclass(frozen=True, eq=False)
+class SwarmState:
+    """Full controller state X(t) = (p, v, c, q) at step ``step``; each array has shape (M, 2).
+
+    Attributes
+    ----------
+    positions : ndarray (M, 2)
+        p(t), world units.
+    velocities : ndarray (M, 2)
+        v(t) = p(t+1) - p(t), world units per step.
+    centroid_estimates : ndarray (M, 2)
+        c(t): agent i's FODAC estimate of the swarm centroid.
+    previous_positions : ndarray (M, 2)
+        q(t) = p(t-1).
+    step : int
+        Step counter t (0 at the start of a goal).
+    """
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    centroid_estimates: np.ndarray
+    previous_positions: np.ndarray
+    step: int = 0
+
+    @property
+    def p(self) -> np.ndarray:
+        return self.positions
+
+    @property
+    def v(self) -> np.ndarray:
+        return self.velocities
+
+    @property
+    def c(self) -> np.ndarray:
+        return self.centroid_estimates
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.previous_positions
+
+    @property
+    def n_agents(self) -> int:
+        return self.positions.shape[0]
+
+    def stacked(self) -> np.ndarray:
+        """X = [p; v; c; q], shape (4M, 2), the state of eq. (sc_ss)."""
+        return np.vstack([self.positions, self.velocities, self.centroid_estimates,
+                          self.previous_positions])
+
+    @classmethod
+    def from_stacked(cls, stacked: np.ndarray, step: int = 0) -> SwarmState:
+        """Inverse of :meth:`stacked`."""
+        x = require_finite(stacked, "stacked state", shape=(None, 2))
+        if x.shape[0] % 4:
+            raise InputError("stacked state must have 4M rows")
+        p, v, c, q = np.split(x, 4)
+        return cls(p.copy(), v.copy(), c.copy(), q.copy(), int(step))
+
+    def is_finite(self) -> bool:
+        return bool(
+            np.isfinite(self.positions).all() and np.isfinite(self.velocities).all()
+            and np.isfinite(self.centroid_estimates).all()
+            and np.isfinite(self.previous_positions).all()
+        )
+
+
+def initial_state(positions, velocities=None, centroid_estimates=None,
+                  previous_positions=None) -> SwarmState:
+    """The state a goal starts from; by default at rest with the correct estimator start.
+
+    Parameters
+    ----------
+    positions : array_like, shape (M, 2)
+        p(0).
+    velocities : array_like, shape (M, 2), optional
+        v(0); default zero.
+    centroid_estimates : array_like, shape (M, 2), optional
+        c(0); default ``c_i(0) = p_i(0)``.
+    previous_positions : array_like, shape (M, 2), optional
+        q(0); default ``q(0) = p(0)``.
+
+    Notes
+    -----
+    Only starts with ``sum_i (c_i(0) - q_i(0)) = 0`` reach the commanded centroid (FODAC
+    invariant); see :func:`centroid_offset_from_invariant` for the offset any other start gives.
+    """
+    p = require_finite(positions, "initial positions", shape=(None, 2)).copy()
+    if p.shape[0] < 1:
+        raise InputError("initial positions must contain at least one agent")
+    shape = (p.shape[0], 2)
+
+    def _opt(value, name, default):
+        if value is None:
+            return default.copy()
+        return require_finite(value, name, shape=shape).copy()
+
+    v = _opt(velocities, "initial velocities", np.zeros(shape))
+    c = _opt(centroid_estimates, "initial centroid estimates", p)
+    q = _opt(previous_positions, "initial previous positions", p)
+    return SwarmState(p, v, c, q, 0)
+
+
+def estimator_invariant(state: SwarmState) -> np.ndarray:
+    """kappa = sum_i (c_i - q_i), shape (2,): conserved by every controller step."""
+    return np.sum(state.centroid_estimates - state.previous_positions, axis=0)
+
+
+def centroid_offset_from_invariant(state: SwarmState) -> np.ndarray:
+    """Permanent centroid offset predicted by the FODAC invariant, shape (2,).
+
+    At the equilibrium c_i = c_d and p = q, so ``M c_d - sum_i p_i = kappa`` and
+    ``mean(p) - c_d = -kappa / M``; the shape itself is still reached (p - s z R is a constant
+    translation). Zero for the default start of :func:`initial_state`.
+    """
+    return -estimator_invariant(state) / state.n_agents
+
+
+# ------------------------------------------------------------------------- stacked (sc_ss) form
+def _check_sizes(graph: DiskGraph, goal: FormationGoal | None, state: SwarmState | None) -> None:
+    m = graph.n_agents
+    if goal is not None and goal.n_agents != m:
+        raise InputError(f"formation has {goal.n_agents} agents but the graph has {m}")
+    if state is not None and state.n_agents != m:
+        raise InputError(f"swarm state has {state.n_agents} agents but the graph has {m}")
+
+
+def system_matrix(graph: DiskGraph, gains: ControllerGains) -> sp.csr_matrix:
+    """The 4M x 4M matrix A of eq. (sc_ss), built block by block as printed (one coordinate).
+
+    ::
+
+        A = [[ I,                 I,          0,     0    ],
+             [ -alpha P - kp I,   -alpha P,   -kp W, kp I ],
+             [ I,                 0,          W,     -I   ],
+             [ I,                 0,          0,     0    ]]      with P = D^{-1} L.
+    """
+    m = graph.n_agents
+    eye = sp.identity(m, format="csr")
+    rw = graph.random_walk_laplacian
+    w = graph.metropolis_weights
+    a, k = gains.alpha, gains.kp
+    blocks = [
+        [eye, eye, None, None],
+        [-a * rw - k * eye, -a * rw, -k * w, k * eye],
+        [eye, None, w, -eye],
+        [eye, None, None, None],
+    ]
+    return sp.bmat(blocks, format="csr")
+
+
+def forcing_term(graph: DiskGraph, goal: FormationGoal, gains: ControllerGains) -> np.ndarray:
+    """F of eq. (sc_ss), shape (4M, 2): ``[0; s alpha P z R + kp 1 c_d; 0; 0]``."""
+    _check_sizes(graph, goal, None)
+    m = graph.n_agents
+    out = np.zeros((4 * m, 2))
+    out[m:2 * m] = (gains.alpha * (graph.random_walk_laplacian @ goal.target_offsets)
+                    + gains.kp * goal.centroid[None, :])
+    return out
+
+
+def desired_state(goal: FormationGoal) -> np.ndarray:
+    """X^d = [Z^d; 0; 1 c_d; Z^d], shape (4M, 2), the fixed point of eq. (sc_ss)."""
+    m = goal.n_agents
+    zd = goal.target_positions
+    return np.vstack([zd, np.zeros((m, 2)), np.repeat(goal.centroid[None, :], m, axis=0), zd])
+
+
+class StackedController:
+    """The stacked sparse controller for one graph, goal and gains (precomputes P, W and F).
+
+    ``step`` costs two sparse products with an (M, 2) block, ``P @ (p + v)`` and ``W @ c``, and
+    six vector operations of size 2M.
+    """
+
+    def __init__(self, graph: DiskGraph, goal: FormationGoal, gains: ControllerGains):
+        _check_sizes(graph, goal, None)
+        self.graph = graph
+        self.goal = goal
+        self.gains = gains
+        self._neg_alpha_rw = (-gains.alpha * graph.random_walk_laplacian).tocsr()
+        self._w = graph.metropolis_weights.tocsr()
+        self._kp = gains.kp
+        # constant part of v(t+1): s alpha P z R + kp 1 c_d
+        self._drive = np.ascontiguousarray(
+            gains.alpha * (graph.random_walk_laplacian @ goal.target_offsets)
+            + gains.kp * goal.centroid[None, :]
+        )
+
+    def step_arrays(self, p, v, c, q):
+        """One step on raw arrays; returns new (p, v, c, q) (inputs are not modified)."""
+        p_next = p + v
+        c_next = self._w @ c
+        c_next += p
+        c_next -= q
+        v_next = self._neg_alpha_rw @ p_next
+        v_next += self._drive
+        v_next -= self._kp * c_next
+        return p_next, v_next, c_next, p
+
+    def step(self, state: SwarmState) -> SwarmState:
+        """X(t+1) = A X(t) + F."""
+        p, v, c, q = self.step_arrays(state.positions, state.velocities,
+                                      state.centroid_estimates, state.previous_positions)
+        return SwarmState(p, v, c, q, state.step + 1)
+
+
+def step_stacked(state: SwarmState, goal: FormationGoal, gains: ControllerGains,
+                 graph: DiskGraph) -> SwarmState:
+    """One step of the stacked sparse form (builds a :class:`StackedController`; for loops,
+    build it once yourself)."""
+    _check_sizes(graph, goal, state)
+    return StackedController(graph, goal, gains).step(state)
+
+
+# ------------------------------------------------------------------------------ local form
+@dataclass(frozen=True)
+class AgentMessage:
+    """What robot j broadcasts to its neighbours at step t (one message per step).
+
+    Attributes
+    ----------
+    sender : int
+        Index j of the broadcasting robot.
+    next_position : ndarray (2,)
+        p_j(t+1) = p_j(t) + v_j(t), the position it is moving to.
+    slot : ndarray (2,)
+        Its formation slot z_j (unscaled, unrotated; every robot knows s, theta and c_d from the
+        goal broadcast at the start of the interval).
+    centroid_estimate : ndarray (2,)
+        c_j(t), its current estimate of the swarm centroid.
+    degree : int
+        d_j, its number of neighbours (for the Metropolis weight 1 / (1 + max(d_i, d_j))).
+    """
+
+    sender: int
+    next_position: np.ndarray
+    slot: np.ndarray
+    centroid_estimate: np.ndarray
+    degree: int
+
+
+def broadcast_messages(state: SwarmState, goal: FormationGoal,
+                       graph: DiskGraph) -> list[AgentMessage]:
+    """The message every robot sends at this step (robot j only uses its own state)."""
+    messages = []
+    for j in range(state.n_agents):
+        messages.append(AgentMessage(
+            sender=j,
+            next_position=state.positions[j] + state.velocities[j],
+            slot=goal.shape[j].copy(),
+            centroid_estimate=state.centroid_estimates[j].copy(),
+            degree=int(graph.neighbors(j).size),
+        ))
+    return messages
+
+
+def agent_update(own_position, own_velocity, own_estimate, own_previous, own_slot,
+                 inbox: list[AgentMessage], goal: FormationGoal, gains: ControllerGains):
+    """Robot i's update from its own state and the messages it received (eq. sc_ind, corrected).
+
+    Returns the new (p_i, v_i, c_i, q_i), each shape (2,). The robot's degree is the number of
+    messages in its inbox.
+    """
+    rotation = rotation_matrix(goal.theta)
+    d_i = len(inbox)
+    next_position = own_position + own_velocity
+    # FODAC: c_i(t+1) = c_i + sum_j w_ij (c_j - c_i) + p_i(t) - p_i(t-1)
+    consensus = np.zeros(2)
+    for msg in inbox:
+        consensus += (msg.centroid_estimate - own_estimate) / (1.0 + max(d_i, msg.degree))
+    new_estimate = own_estimate + consensus + own_position - own_previous
+    # JOR toward the shape: -alpha [(p_i(t+1) - s z_i R) - mean_j (p_j(t+1) - s z_j R)]
+    if d_i:
+        mean_next = sum(msg.next_position for msg in inbox) / d_i
+        mean_slot = sum(msg.slot for msg in inbox) / d_i
+        shape_term = -gains.alpha * ((next_position - mean_next)
+                                     - goal.scale * (own_slot - mean_slot) @ rotation)
+    else:
+        shape_term = np.zeros(2)
+    new_velocity = shape_term - gains.kp * (new_estimate - goal.centroid)
+    return next_position, new_velocity, new_estimate, own_position.copy()
+
+
+def step_local(state: SwarmState, goal: FormationGoal, gains: ControllerGains,
+               graph: DiskGraph) -> SwarmState:
+    """One step of the per-agent reference form: broadcast, then every robot updates locally."""
+    _check_sizes(graph, goal, state)
+    messages = broadcast_messages(state, goal, graph)
+    m = state.n_agents
+    p, v, c, q = (np.empty((m, 2)) for _ in range(4))
+    for i in range(m):
+        inbox = [messages[j] for j in graph.neighbors(i)]
+        p[i], v[i], c[i], q[i] = agent_update(
+            state.positions[i], state.velocities[i], state.centroid_estimates[i],
+            state.previous_positions[i], goal.shape[i], inbox, goal, gains)
+    return SwarmState(p, v, c, q, state.step + 1)
+
+
+# ------------------------------------------------------------------------------- execution
+@dataclass(frozen=True, eq=False)
+class ExecutionTrace:
+    """What :func:`execute_goal` records.
+
+    Attributes
+    ----------
+    formation_error : ndarray (T+1,)
+        e^f(t) = ||p(t) - (1 c_d + s z R(theta))||_F, world units (t = 0..T).
+    centroid_error : ndarray (T+1,)
+        e^c(t) = ||mean_i p_i(t) - c_d||, world units.
+    positions : ndarray (K, M, 2)
+        Positions every ``record_every`` steps (and the last step).
+    position_steps : ndarray (K,)
+        Step index of each recorded position frame.
+    edges : ndarray (T,)
+        Number of edges of the graph used at each step.
+    target : ndarray (M, 2)
+        1 c_d + s z R(theta).
+    diverged : bool
+        True if the run was stopped because the state blew up (``on_divergence="stop"``); the
+        arrays then end at the last finite step.
+    """
+
+    formation_error: np.ndarray
+    centroid_error: np.ndarray
+    positions: np.ndarray
+    position_steps: np.ndarray
+    edges: np.ndarray
+    target: np.ndarray
+    diverged: bool = False
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def steps(self) -> int:
+        """Number of steps actually run."""
+        return int(self.formation_error.size - 1)
+
+
+def _assumption1_error(graph: DiskGraph, where: str) -> DisconnectedGraphError:
+    return DisconnectedGraphError(
+        f"communication graph of {where} is disconnected ({graph.n_components} components at "
+        f"radius {graph.radius}); Assumption 1 (connectivity) of Theorem 1 fails"
+    )
+
+
+def execute_goal(state: SwarmState, goal: FormationGoal, gains: ControllerGains | None = None,
+                 steps: int = 100, graph_from: Literal["target", "current"] | DiskGraph = "target",
+                 record_every: int = 1, method: Literal["stacked", "local"] = "stacked",
+                 allow_disconnected: bool = False,
+                 on_divergence: Literal["raise", "stop"] = "raise",
+                 divergence_factor: float = 1e6) -> tuple[SwarmState, ExecutionTrace]:
+    """Run the controller for ``steps`` steps towards one goal v^s(l).
+
+    Parameters
+    ----------
+    state : SwarmState
+        Start (usually :func:`initial_state` or the final state of the previous goal).
+    goal : FormationGoal
+        Target shape, scale, rotation, centroid and radius.
+    gains : ControllerGains, optional
+        Default ``ControllerGains()`` (alpha = 0.15, k_p = 0.03).
+    steps : int
+        Number of controller steps T >= 0.
+    graph_from : "target", "current" or DiskGraph
+        ``"target"`` (default): the mode's graph is the nu-disk graph of the target formation,
+        fixed for the whole interval (Assumption 2). ``"current"``: rebuilt from p(t) every step
+        (the graph may change). A :class:`DiskGraph` is used as given.
+    record_every : int
+        Keep the positions every this many steps (the last step is always kept).
+    method : "stacked" or "local"
+        Stacked sparse form (fast) or the per-agent message-passing reference.
+    allow_disconnected : bool
+        If False (default) a disconnected graph raises :class:`DisconnectedGraphError`
+        (Assumption 1); if True the controller runs anyway (agents without neighbours only
+        follow the centroid feedback, components drift apart in shape).
+    on_divergence : "raise" or "stop"
+        What to do when the positions stop being finite or the formation error exceeds
+        ``divergence_factor`` times the problem's size (max of 1, the initial error and the
+        target's extent): raise :class:`ControllerDivergedError` or stop and return the trace
+        so far with ``diverged=True``.
+
+    Returns
+    -------
+    final_state : SwarmState
+    trace : ExecutionTrace
+    """
+    gains = ControllerGains() if gains is None else gains
+    if not isinstance(state, SwarmState):
+        raise InputError("state must be a SwarmState (see initial_state)")
+    if not isinstance(goal, FormationGoal):
+        raise InputError("goal must be a FormationGoal")
+    if state.n_agents != goal.n_agents:
+        raise InputError(f"swarm has {state.n_agents} agents but the formation has "
+                         f"{goal.n_agents}")
+    steps = _as_count(steps, "steps", minimum=0)
+    record_every = _as_count(record_every, "record_every", minimum=1)
+    if method not in ("stacked", "local"):
+        raise InputError(f"method must be 'stacked' or 'local', got {method!r}")
+    if on_divergence not in ("raise", "stop"):
+        raise InputError(f"on_divergence must be 'raise' or 'stop', got {on_divergence!r}")
+    if not state.is_finite():
+        raise InputError("swarm state contains NaN or infinite values")
+
+    target = goal.target_positions
+    rebuild = isinstance(graph_from, str) and graph_from == "current"
+    if isinstance(graph_from, DiskGraph):
+        fixed_graph = graph_from
+        _check_sizes(fixed_graph, goal, state)
+        if not allow_disconnected and not fixed_graph.is_connected:
+            raise _assumption1_error(fixed_graph, "the given graph")
+    elif graph_from == "target":
+        fixed_graph = disk_graph(target, goal.radius)
+        if not allow_disconnected and not fixed_graph.is_connected:
+            raise _assumption1_error(fixed_graph, "the target formation")
+    elif rebuild:
+        fixed_graph = None
+    else:
+        raise InputError(f"graph_from must be 'target', 'current' or a DiskGraph, "
+                         f"got {graph_from!r}")
+
+    def errors(p):
+        return (float(np.linalg.norm(p - target)),
+                float(np.linalg.norm(p.mean(axis=0) - goal.centroid)))
+
+    ef = np.empty(steps + 1)
+    ec = np.empty(steps + 1)
+    n_edges = np.zeros(steps, dtype=np.int64)
+    ef[0], ec[0] = errors(state.positions)
+    size = max(1.0, ef[0], float(np.abs(target).max()))
+    limit = divergence_factor * size
+    frames, frame_steps = [state.positions.copy()], [0]
+
+    stacked = StackedController(fixed_graph, goal, gains) if fixed_graph is not None else None
+    p, v, c, q = (state.positions, state.velocities, state.centroid_estimates,
+                  state.previous_positions)
+    diverged = False
+    last = 0
+    for t in range(steps):
+        if rebuild:
+            graph = disk_graph(p, goal.radius)
+            if not allow_disconnected and not graph.is_connected:
+                raise _assumption1_error(graph, f"the current positions at step {t}")
+        else:
+            graph = fixed_graph
+        n_edges[t] = graph.n_edges
+        if method == "local":
+            new = step_local(SwarmState(p, v, c, q, t), goal, gains, graph)
+            p_new, v_new, c_new, q_new = new.p, new.v, new.c, new.q
+        else:
+            ctrl = stacked if not rebuild else StackedController(graph, goal, gains)
+            p_new, v_new, c_new, q_new = ctrl.step_arrays(p, v, c, q)
+        e_f, e_c = errors(p_new)
+        if not (math.isfinite(e_f) and e_f <= limit and np.isfinite(v_new).all()
+                and np.isfinite(c_new).all()):
+            if on_divergence == "raise":
+                raise ControllerDivergedError(
+                    f"controller diverged at step {t + 1} (formation error {e_f:.3g} > "
+                    f"{limit:.3g} or non-finite) with alpha={gains.alpha}, kp={gains.kp}; "
+                    "the gains are outside the stable set (see `hsiopt stability`)")
+            diverged = True
+            break
+        p, v, c, q = p_new, v_new, c_new, q_new
+        last = t + 1
+        ef[last], ec[last] = e_f, e_c
+        if last % record_every == 0 or last == steps:
+            frames.append(p.copy())
+            frame_steps.append(last)
+    if diverged and frame_steps[-1] != last:
+        frames.append(p.copy())
+        frame_steps.append(last)
+    final = SwarmState(p.copy(), v.copy(), c.copy(), q.copy(), state.step + last)
+    trace = ExecutionTrace(
+        formation_error=ef[:last + 1].copy(), centroid_error=ec[:last + 1].copy(),
+        positions=np.array(frames), position_steps=np.array(frame_steps, dtype=np.int64),
+        edges=n_edges[:last].copy(), target=target, diverged=diverged,
+    )
+    return final, trace
+
+
+def _as_count(value, name: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InputError(f"{name} must be an integer, got {value!r}")
+    if value < minimum:
+        raise InputError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def converged(trace: ExecutionTrace, goal: FormationGoal, tol: float = 1e-3) -> bool:
+    """Convergence test used by ``hsiopt simulate``.
+
+    True iff the run did not diverge and at the last step both the RMS per-agent formation error
+    ``e^f / sqrt(M)`` and the centroid error ``e^c`` are at most ``tol`` times the formation size
+    (:attr:`FormationGoal.formation_size`; 1 world unit if the formation is a single point).
+    """
+    if trace.diverged:
+        return False
+    size = goal.formation_size or 1.0
+    m = goal.n_agents
+    return bool(trace.formation_error[-1] / math.sqrt(m) <= tol * size
+                and trace.centroid_error[-1] <= tol * size)
