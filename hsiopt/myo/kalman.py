@@ -1,0 +1,463 @@
+"""Arm movement decoding with a Kalman filter (the paper's eqs. KF_proc and KF_measurement).
+
+How the paper's model is read
+-----------------------------
+The paper keeps, per screen axis, the mouse state ``[m^p, m^v]`` (position, velocity) with
+
+    [m^p(t+1); m^v(t+1)] = [[1, η], [0, 1]] [m^p(t); m^v(t)] + [η²/2; η] m^a(t) + w^p(t)   (KF_proc)
+    y^m(t) = r_arm · I_4 · o^imu(t) + w^m(t)                                          (KF_measurement)
+
+and leaves ``m^a`` and the four components of ``o^imu`` loosely defined. hsiopt reads them as:
+
+- The filter state is ``x = (p_x, p_y, v_x, v_y)``: the fingertip's planar position (m) and
+  velocity (m/s) relative to the neutral pointing direction, with ``η`` the IMU sample period
+  (1/50 s for the Myo). x is "right", y is "up" (see :mod:`hsiopt.myo.arm_motion`).
+- ``o^imu = (yaw - yaw_0, pitch - pitch_0, yaw', pitch')``: the planar orientation (Z-Y-X yaw and
+  pitch from the armband's quaternion, relative to a centre orientation, yaw unwrapped) and the
+  planar angular velocity (yaw and pitch rates from the body-frame gyro through the Euler
+  kinematics). Multiplying by ``r_arm`` turns them into fingertip position and velocity, so the
+  observation matrix is the identity: ``y^m = r_arm · o^imu``, ``H = I_4``.
+- ``m^a`` ("the input acceleration given by the planar angular orientation of the arm") is the
+  fingertip acceleration implied by the orientation signals, ``m^a(t) = r_arm · (ω(t+1) - ω(t)) / η``
+  with ``ω = (yaw', pitch')``: the change of the gyro's planar rate between two samples, not the
+  accelerometer (which the paper calls less stable). With it the prediction step is the
+  trapezoidal integration of the gyro and the update corrects it with the absolute orientation -
+  a complementary filter in Kalman form. ``acceleration_input="none"`` gives the plain
+  constant-velocity model instead (``m^a = 0``).
+- ``w^p`` is discrete white acceleration noise, ``Q = σ_a² G Gᵀ`` with ``G = [η²/2; η]`` per axis.
+  Its default accounts for the gyro noise entering through ``m^a``:
+  ``σ_a = √2 · r_arm · σ_gyro / η`` (+ 0.5 m/s² of model error) with the input, 2 m/s² without.
+- ``w^m`` is white with ``R = diag((r σ_o)², (r σ_o)², (r σ_g)², (r σ_g)²)``; defaults
+  ``σ_o = 1°`` of orientation noise and ``σ_g = 1 deg/s`` of gyro noise.
+
+The filter itself is :class:`filterpy.kalman.KalmanFilter`. Its steady-state prior covariance solves
+the filter DARE ``P = F P Fᵀ - F P Hᵀ (H P Hᵀ + R)⁻¹ H P Fᵀ + Q`` (tested against
+``scipy.linalg.solve_discrete_are``).
+
+The pointer shown to the user is the filtered fingertip position passed through a
+:class:`PointerMapping` (scale, offset, sign per axis, clamped to the screen or axes bounds). The
+filter state itself is not clamped: pointing is absolute, so the pointer comes back from an edge
+exactly when the arm does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hsiopt.errors import InputError
+from hsiopt.myo.arm_motion import DEFAULT_R_ARM, euler_from_quaternion, euler_rates_from_gyro
+from hsiopt.myo.samples import IMU_RATE_HZ, ImuBlock
+
+__all__ = [
+    "PointerMapping",
+    "ArmTrack",
+    "ArmDecoder",
+    "process_model",
+    "decode_arm",
+    "ACCELERATION_INPUTS",
+]
+
+ACCELERATION_INPUTS = ("gyro_difference", "none")
+
+
+def _pair(value, name: str) -> tuple[float, float]:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.array([arr, arr])
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must be a finite number or a pair of finite numbers, got {value!r}")
+    return float(arr[0]), float(arr[1])
+
+
+@dataclass(frozen=True)
+class PointerMapping:
+    """Fingertip position (metres) → pointer coordinates (screen pixels or axes units), clamped.
+
+    ``pointer = origin + gain * fingertip``, per axis, then clipped to the ranges.
+
+    Parameters
+    ----------
+    x_range, y_range : (float, float)
+        Bounds of the pointer coordinates (either order). Default: a 1 m × 1 m board centred
+        on the neutral pointing direction, in metres.
+    gain : float or (float, float)
+        Pointer units per metre of fingertip motion, per axis. A negative value flips the axis
+        (screens count y downwards; a band worn the other way round flips x).
+    origin : (float, float), optional
+        Pointer coordinates of the neutral direction (fingertip (0, 0)). Default: the centre of
+        the ranges.
+    clamp : bool
+        Clip to the ranges (True, like an OS pointer at the screen edge).
+    """
+
+    x_range: tuple[float, float] = (-0.5, 0.5)
+    y_range: tuple[float, float] = (-0.5, 0.5)
+    gain: float | tuple[float, float] = 1.0
+    origin: tuple[float, float] | None = None
+    clamp: bool = True
+
+    def __post_init__(self):
+        xr, yr = _pair(self.x_range, "x_range"), _pair(self.y_range, "y_range")
+        if xr[0] == xr[1] or yr[0] == yr[1]:
+            raise InputError("pointer ranges must have non-zero width and height")
+        g = _pair(self.gain, "gain")
+        if g[0] == 0 or g[1] == 0:
+            raise InputError("pointer gain must be non-zero on both axes")
+        object.__setattr__(self, "x_range", xr)
+        object.__setattr__(self, "y_range", yr)
+        object.__setattr__(self, "gain", g)
+        if self.origin is None:
+            object.__setattr__(self, "origin", ((xr[0] + xr[1]) / 2, (yr[0] + yr[1]) / 2))
+        else:
+            object.__setattr__(self, "origin", _pair(self.origin, "origin"))
+
+    @classmethod
+    def for_screen(cls, width: float, height: float, metres_across: float = 0.6) -> PointerMapping:
+        """Pixel coordinates (origin top-left, y down) with ``metres_across`` of fingertip motion
+        spanning the screen's width; the neutral direction is the screen centre."""
+        if not (width > 0 and height > 0 and metres_across > 0):
+            raise InputError("screen width, height and metres_across must be > 0")
+        k = width / metres_across
+        return cls(x_range=(0.0, float(width)), y_range=(0.0, float(height)), gain=(k, -k))
+
+    @property
+    def lower(self) -> np.ndarray:
+        return np.array([min(self.x_range), min(self.y_range)])
+
+    @property
+    def upper(self) -> np.ndarray:
+        return np.array([max(self.x_range), max(self.y_range)])
+
+    def to_pointer(self, fingertip_xy) -> np.ndarray:
+        """Map fingertip positions (..., 2) in metres to pointer coordinates (..., 2)."""
+        xy = np.asarray(fingertip_xy, dtype=float)
+        out = np.asarray(self.origin) + np.asarray(self.gain) * xy
+        if self.clamp:
+            out = np.clip(out, self.lower, self.upper)
+        return out
+
+    def to_fingertip(self, pointer_xy) -> np.ndarray:
+        """Inverse map (ignores clamping): pointer coordinates (..., 2) → metres."""
+        xy = np.asarray(pointer_xy, dtype=float)
+        return (xy - np.asarray(self.origin)) / np.asarray(self.gain)
+
+    def to_dict(self) -> dict:
+        return {
+            "x_range": list(self.x_range),
+            "y_range": list(self.y_range),
+            "gain": list(self.gain),
+            "origin": list(self.origin),
+            "clamp": bool(self.clamp),
+        }
+
+
+def process_model(sample_period: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Matrices of eq. (KF_proc) for the stacked state ``(p_x, p_y, v_x, v_y)``.
+
+    Returns
+    -------
+    F : ndarray, shape (4, 4)
+        ``[[I, η I], [0, I]]``.
+    B : ndarray, shape (4, 2)
+        ``[η²/2 I; η I]``.
+    G : ndarray, shape (4, 2)
+        Noise input, equal to ``B`` (white acceleration noise enters like ``m^a``).
+    """
+    eta = float(sample_period)
+    eye = np.eye(2)
+    F = np.block([[eye, eta * eye], [np.zeros((2, 2)), eye]])
+    B = np.vstack([eta**2 / 2 * eye, eta * eye])
+    return F, B, B.copy()
+
+
+@dataclass
+class ArmTrack:
+    """Output of :meth:`ArmDecoder.process_block` / :func:`decode_arm`.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        IMU sample times in seconds.
+    position : ndarray, shape (n, 2)
+        Filtered fingertip position in metres (unclamped).
+    velocity : ndarray, shape (n, 2)
+        Filtered fingertip velocity in m/s.
+    pointer : ndarray, shape (n, 2)
+        ``position`` through the decoder's :class:`PointerMapping` (clamped).
+    measurement : ndarray, shape (n, 4)
+        ``y^m = r_arm · o^imu`` that was fed to the filter (m, m, m/s, m/s).
+    """
+
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    pointer: np.ndarray
+    measurement: np.ndarray = field(repr=False)
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+
+class ArmDecoder:
+    """Online Kalman decoder from armband orientation and gyro to a pointer position.
+
+    Parameters
+    ----------
+    r_arm : float
+        Armband-to-fingertip lever in metres (the paper's ``r^arm``; measured or approximate).
+    sample_period : float
+        ``η`` in seconds; default the Myo's 1/50 s. The filter takes one step per IMU sample
+        (the sample clock, not the bursty host arrival clock).
+    orientation_noise_deg : float
+        Standard deviation of yaw and pitch noise (degrees) → ``R`` position block.
+    gyro_noise_dps : float
+        Standard deviation of the planar rate noise (deg/s) → ``R`` velocity block and the
+        default process noise.
+    process_accel_std : float, optional
+        ``σ_a`` of the white acceleration process noise in m/s². Default: see module docstring.
+    acceleration_input : {"gyro_difference", "none"}
+        What ``m^a`` is (module docstring).
+    center : "first" or (float, float) or None
+        The neutral pointing direction: ``"first"`` takes the first sample's (yaw, pitch); a pair
+        gives it in radians; ``None`` uses (0, 0) (the reported angles as they are).
+    mapping : PointerMapping, optional
+        Fingertip → pointer coordinates. Default :class:`PointerMapping()` (metres on a 1 m board).
+    max_gap_s : float
+        A gap between IMU samples longer than this (dropped samples, a reconnect) is bridged by
+        prediction-only steps (at most 10 s worth) before the next update; ``gaps`` counts them.
+    """
+
+    def __init__(
+        self,
+        r_arm: float = DEFAULT_R_ARM,
+        sample_period: float = 1.0 / IMU_RATE_HZ,
+        *,
+        orientation_noise_deg: float = 1.0,
+        gyro_noise_dps: float = 1.0,
+        process_accel_std: float | None = None,
+        acceleration_input: str = "gyro_difference",
+        center="first",
+        mapping: PointerMapping | None = None,
+        max_gap_s: float = 0.2,
+    ):
+        from filterpy.kalman import KalmanFilter
+
+        for name, value in (
+            ("r_arm", r_arm),
+            ("sample_period", sample_period),
+            ("orientation_noise_deg", orientation_noise_deg),
+            ("gyro_noise_dps", gyro_noise_dps),
+            ("max_gap_s", max_gap_s),
+        ):
+            try:
+                ok = math.isfinite(float(value)) and float(value) > 0
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise InputError(f"{name} must be a finite number > 0, got {value!r}")
+        if acceleration_input not in ACCELERATION_INPUTS:
+            raise InputError(
+                f"acceleration_input must be one of {', '.join(ACCELERATION_INPUTS)}, "
+                f"got {acceleration_input!r}"
+            )
+        self.r_arm = float(r_arm)
+        self.sample_period = float(sample_period)
+        self.orientation_noise_deg = float(orientation_noise_deg)
+        self.gyro_noise_dps = float(gyro_noise_dps)
+        self.acceleration_input = acceleration_input
+        eta = self.sample_period
+        sigma_g = self.r_arm * math.radians(self.gyro_noise_dps)  # m/s
+        sigma_o = self.r_arm * math.radians(self.orientation_noise_deg)  # m
+        if process_accel_std is None:
+            if acceleration_input == "gyro_difference":
+                process_accel_std = math.sqrt(2.0) * sigma_g / eta + 0.5
+            else:
+                process_accel_std = 2.0
+        if not (math.isfinite(process_accel_std) and process_accel_std > 0):
+            raise InputError(f"process_accel_std must be finite and > 0, got {process_accel_std!r}")
+        self.process_accel_std = float(process_accel_std)
+        self.mapping = mapping if mapping is not None else PointerMapping()
+        if not isinstance(self.mapping, PointerMapping):
+            raise InputError("mapping must be a PointerMapping")
+        if center is None:
+            self._center_mode, self._center = "fixed", (0.0, 0.0)
+        elif isinstance(center, str):
+            if center != "first":
+                raise InputError(f"center must be 'first', a (yaw, pitch) pair or None, got {center!r}")
+            self._center_mode, self._center = "first", None
+        else:
+            self._center_mode, self._center = "fixed", _pair(center, "center")
+        self.max_gap_s = float(max_gap_s)
+
+        F, B, G = process_model(eta)
+        kf = KalmanFilter(dim_x=4, dim_z=4, dim_u=2)
+        kf.F = F
+        kf.B = B
+        kf.H = np.eye(4)
+        kf.Q = self.process_accel_std**2 * (G @ G.T)
+        kf.R = np.diag([sigma_o**2, sigma_o**2, sigma_g**2, sigma_g**2])
+        self.kf = kf
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Forget the filter state (and the centre, if it is taken from the first sample)."""
+        self.kf.x = np.zeros(4)
+        self.kf.P = self.kf.R.copy()
+        self._initialised = False
+        self._last_t = None
+        self._last_rate = None
+        self._last_raw_yaw = None
+        self._yaw_unwrapped = None
+        if self._center_mode == "first":
+            self._center = None
+        self.n_steps = 0
+        self.gaps = 0
+
+    def recenter(self) -> None:
+        """Make the current pointing direction the neutral one (pointer to ``mapping.origin``)."""
+        if self._yaw_unwrapped is None:
+            return
+        pos = self.kf.x[:2] / self.r_arm
+        cy, cp = self._center
+        self._center = (cy + pos[0], cp + pos[1])
+        self.kf.x[:2] = 0.0
+
+    @property
+    def position(self) -> np.ndarray:
+        """Filtered fingertip position in metres, shape (2,)."""
+        return self.kf.x[:2].copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """Filtered fingertip velocity in m/s, shape (2,)."""
+        return self.kf.x[2:].copy()
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """Posterior covariance of ``(p_x, p_y, v_x, v_y)``, shape (4, 4)."""
+        return self.kf.P.copy()
+
+    @property
+    def pointer(self) -> np.ndarray:
+        """Current pointer coordinates (clamped), shape (2,)."""
+        return self.mapping.to_pointer(self.kf.x[:2])
+
+    @property
+    def initialised(self) -> bool:
+        return self._initialised
+
+    def steady_state_prior_covariance(self) -> np.ndarray:
+        """The prior covariance the filter converges to (solution of the filter DARE)."""
+        from scipy.linalg import solve_discrete_are
+
+        return solve_discrete_are(self.kf.F.T, self.kf.H.T, self.kf.Q, self.kf.R)
+
+    # ------------------------------------------------------------ measurements
+    def measurements(self, quaternion, gyro_dps) -> np.ndarray:
+        """``y^m = r_arm · o^imu`` for consecutive samples, shape (n, 4); advances the yaw unwrapping.
+
+        Parameters
+        ----------
+        quaternion : array_like, shape (n, 4)
+        gyro_dps : array_like, shape (n, 3)
+        """
+        q = np.atleast_2d(np.asarray(quaternion, dtype=float))
+        g = np.atleast_2d(np.asarray(gyro_dps, dtype=float))
+        if q.shape[0] != g.shape[0]:
+            raise InputError(f"quaternion and gyro have different lengths: {q.shape[0]} vs {g.shape[0]}")
+        if q.shape[0] == 0:
+            return np.zeros((0, 4))
+        yaw, pitch, _ = euler_from_quaternion(q)
+        rates = euler_rates_from_gyro(q, g)
+        prev = yaw[0] if self._last_raw_yaw is None else self._last_raw_yaw
+        steps = np.diff(np.concatenate([[prev], yaw]))
+        steps = (steps + np.pi) % (2 * np.pi) - np.pi
+        start = yaw[0] if self._yaw_unwrapped is None else self._yaw_unwrapped
+        unwrapped = start + np.cumsum(steps)
+        self._last_raw_yaw = float(yaw[-1])
+        self._yaw_unwrapped = float(unwrapped[-1])
+        if self._center is None:
+            self._center = (float(unwrapped[0]), float(pitch[0]))
+        cy, cp = self._center
+        return self.r_arm * np.column_stack([unwrapped - cy, pitch - cp, rates])
+
+    # ------------------------------------------------------------------ steps
+    def _step_measurement(self, t: float, z: np.ndarray) -> None:
+        kf = self.kf
+        rate = z[2:]
+        if not self._initialised:
+            kf.x = z.astype(float).copy()
+            kf.P = kf.R.copy()
+            self._initialised = True
+        else:
+            dt = t - self._last_t
+            if dt > self.max_gap_s:
+                missing = min(int(round(dt / self.sample_period)) - 1, int(10.0 / self.sample_period))
+                for _ in range(max(missing, 0)):
+                    kf.predict()
+                self.gaps += 1
+            if self.acceleration_input == "gyro_difference":
+                kf.predict(u=(rate - self._last_rate) / self.sample_period)
+            else:
+                kf.predict()
+            kf.update(z)
+        self._last_t = float(t)
+        self._last_rate = rate.copy()
+        self.n_steps += 1
+
+    def step(self, t: float, quaternion, gyro_dps) -> np.ndarray:
+        """Process one IMU sample; returns the pointer coordinates (2,) after the update."""
+        if not math.isfinite(t):
+            raise InputError(f"IMU time must be finite, got {t!r}")
+        z = self.measurements(np.reshape(quaternion, (1, 4)), np.reshape(gyro_dps, (1, 3)))[0]
+        if not np.all(np.isfinite(z)):
+            raise InputError("IMU sample gives a non-finite measurement")
+        self._step_measurement(float(t), z)
+        return self.pointer
+
+    def process_block(self, block: ImuBlock) -> ArmTrack:
+        """Run the filter over a block of IMU samples (continuing from the current state)."""
+        t = np.asarray(block.t, dtype=float)
+        n = t.shape[0]
+        if not np.all(np.isfinite(t)):
+            raise InputError("IMU block has non-finite sample times")
+        z = self.measurements(block.quaternion, block.gyro) if n else np.zeros((0, 4))
+        if not np.all(np.isfinite(z)):
+            raise InputError("IMU block gives non-finite measurements (NaN in quaternion or gyro)")
+        states = np.empty((n, 4))
+        for k in range(n):
+            self._step_measurement(t[k], z[k])
+            states[k] = self.kf.x
+        return ArmTrack(
+            t=t.copy(),
+            position=states[:, :2],
+            velocity=states[:, 2:],
+            pointer=self.mapping.to_pointer(states[:, :2]),
+            measurement=z,
+        )
+
+    def config(self) -> dict:
+        """The decoder's parameters as plain JSON-able values."""
+        return {
+            "r_arm": self.r_arm,
+            "sample_period": self.sample_period,
+            "orientation_noise_deg": self.orientation_noise_deg,
+            "gyro_noise_dps": self.gyro_noise_dps,
+            "process_accel_std": self.process_accel_std,
+            "acceleration_input": self.acceleration_input,
+            "center": None if self._center is None else list(self._center),
+            "mapping": self.mapping.to_dict(),
+            "max_gap_s": self.max_gap_s,
+        }
+
+
+def decode_arm(imu: ImuBlock, **decoder_options) -> ArmTrack:
+    """Decode a whole IMU recording offline with a fresh :class:`ArmDecoder`.
+
+    ``decoder_options`` are passed to :class:`ArmDecoder`.
+    """
+    return ArmDecoder(**decoder_options).process_block(imu)
