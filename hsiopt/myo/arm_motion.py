@@ -57,8 +57,12 @@ __all__ = [
     "polygon_perimeter",
     "point_on_polygon",
     "trace_polygon_path",
+    "polygon_tangent",
     "simulate_arm_imu",
 ]
+
+#: Default fingertip speed (m/s) when :func:`simulate_arm_imu` is given polygon vertices.
+DEFAULT_TRACING_SPEED = 0.2
 
 #: Default distance from the pivot (shoulder) to the fingertip in metres (a straight adult arm).
 DEFAULT_R_ARM = 0.6
@@ -243,6 +247,28 @@ def point_on_polygon(vertices, arc_length, closed: bool = True) -> np.ndarray:
     return np.stack([x, y], axis=-1)
 
 
+def polygon_tangent(vertices, arc_length, closed: bool = True) -> np.ndarray:
+    """Unit direction of travel at the given arc lengths (that of the segment being traversed).
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+    """
+    v = _validate_vertices(vertices)
+    pts = np.vstack([v, v[:1]]) if closed else v
+    d = np.diff(pts, axis=0)
+    seg = np.linalg.norm(d, axis=1)
+    keep = seg > 0
+    d, seg = d[keep], seg[keep]
+    if d.shape[0] == 0:
+        raise InputError("polygon has zero perimeter")
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    s = np.atleast_1d(np.asarray(arc_length, float))
+    s = np.mod(s, cum[-1]) if closed else np.clip(s, 0.0, cum[-1])
+    idx = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, d.shape[0] - 1)
+    return d[idx] / seg[idx, None]
+
+
 def trace_polygon_path(
     vertices,
     speed: float,
@@ -290,6 +316,8 @@ def simulate_arm_imu(
     path_xy,
     r_arm: float = DEFAULT_R_ARM,
     *,
+    path_kind: str = "auto",
+    speed: float = DEFAULT_TRACING_SPEED,
     velocity_xy=None,
     roll: float = 0.0,
     center_yaw: float = 0.0,
@@ -310,12 +338,21 @@ def simulate_arm_imu(
     ----------
     t : array_like, shape (n,)
         Sample times in seconds, strictly increasing.
-    path_xy : array_like, shape (n, 2)
-        Fingertip positions in metres (x right, y up) relative to the neutral pointing direction.
+    path_xy : array_like, shape (n, 2) or (k, 2)
+        Either the fingertip position at each sample time, in metres (x right, y up) relative to
+        the neutral pointing direction, or the ``k >= 3`` vertices of a closed polygon that the
+        fingertip traces at ``speed``, starting at vertex 0 at ``t = 0`` (absolute time, so
+        consecutive calls on consecutive time chunks continue the same path).
     r_arm : float
         Pivot-to-fingertip distance in metres.
+    path_kind : {"auto", "samples", "polygon"}
+        How to read ``path_xy``. ``"auto"``: per-sample positions when it has one row per
+        sample, polygon vertices otherwise (pass the kind explicitly when they could coincide).
+    speed : float
+        Fingertip speed along a polygon in m/s (polygon paths only).
     velocity_xy : array_like, shape (n, 2), optional
-        Fingertip velocity in m/s. Default: ``numpy.gradient`` of the path over ``t``.
+        Fingertip velocity in m/s for per-sample paths. Default: ``numpy.gradient`` of the path
+        over ``t``. Polygon paths use the exact velocity (``speed`` along the current side).
     roll : float
         Constant roll of the armband about the forearm in radians (how it sits on the arm).
     center_yaw, center_pitch : float
@@ -347,8 +384,20 @@ def simulate_arm_imu(
     """
     t = _as_float_array(t, "t")
     path = _as_float_array(path_xy, "path_xy", (2,))
-    if t.ndim != 1 or path.ndim != 2 or path.shape[0] != t.shape[0]:
-        raise InputError(f"t must be (n,) and path_xy (n, 2); got {t.shape} and {path.shape}")
+    if t.ndim != 1 or path.ndim != 2:
+        raise InputError(f"t must be (n,) and path_xy (n, 2) or (k, 2); got {t.shape} and {path.shape}")
+    if path_kind not in ("auto", "samples", "polygon"):
+        raise InputError(f"path_kind must be 'auto', 'samples' or 'polygon', got {path_kind!r}")
+    if path_kind == "polygon" or (path_kind == "auto" and path.shape[0] != t.shape[0]):
+        if path.shape[0] < 3:
+            raise InputError(f"a polygon path needs at least 3 vertices, got {path.shape[0]}")
+        if not (np.isfinite(speed) and speed > 0):
+            raise InputError(f"speed must be finite and > 0, got {speed!r}")
+        vertices = path
+        path = point_on_polygon(vertices, speed * t)
+        velocity_xy = speed * polygon_tangent(vertices, speed * t)
+    elif path.shape[0] != t.shape[0]:
+        raise InputError(f"path_xy has {path.shape[0]} rows for {t.shape[0]} sample times")
     if not (np.isfinite(r_arm) and r_arm > 0):
         raise InputError(f"r_arm must be finite and > 0, got {r_arm!r}")
     n = t.shape[0]
