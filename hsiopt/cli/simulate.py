@@ -1,0 +1,130 @@
+"""``hsiopt simulate``: run the distributed formation controller towards one formation."""
+
+from __future__ import annotations
+
+from hsiopt.cli._common import (
+    add_json_flag,
+    emit,
+    nonnegative_int,
+    positive_float,
+)
+
+DEFAULT_TOLERANCE = 1e-3
+
+
+def _nonnegative_gain(text: str) -> float:
+    from hsiopt.cli._common import nonnegative_float
+
+    return nonnegative_float(text)
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "simulate",
+        help="run the formation controller (JOR + FODAC centroid feedback) for T steps",
+        description=(
+            "Drive a swarm to the formation in SHAPE.csv (rows s*z*R(theta), centred by the tool) "
+            "around CENTROID with the second-order distributed controller of Problem 4, and print "
+            "the formation error e^f(t) and centroid error e^c(t) of every step. The start is "
+            "--initial P0.csv, or uniform random in a square of side --spread around the centroid "
+            "(seed --seed), at rest, with the estimator started right (c_i(0) = p_i(0))."
+        ),
+    )
+    parser.add_argument("--shape", required=True, metavar="SHAPE.csv",
+                        help="target offsets s*z*R(theta), one agent per row (x,y)")
+    parser.add_argument("--centroid", required=True, metavar="CX,CY", help="commanded centroid")
+    parser.add_argument("--radius", required=True, type=positive_float, metavar="NU",
+                        help="communication radius nu (same units as the shape)")
+    parser.add_argument("--alpha", type=positive_float, default=0.15, help="JOR gain (0.15)")
+    parser.add_argument("--kp", type=_nonnegative_gain, default=0.03,
+                        help="centroid feedback gain (0.03)")
+    parser.add_argument("--steps", required=True, type=nonnegative_int, metavar="T",
+                        help="number of controller steps")
+    start = parser.add_mutually_exclusive_group()
+    start.add_argument("--initial", metavar="P0.csv", help="initial positions, one row per agent")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seed of the random start (default 0; ignored with --initial)")
+    start.add_argument("--spread", type=positive_float, default=None, metavar="X",
+                       help="side of the square (centred on the centroid) the random start is "
+                            "drawn from uniformly (default: 2 x the larger side of the shape's "
+                            "bounding box, at least 1)")
+    parser.add_argument("--graph-from", choices=("target", "current"), default="target",
+                        help="build the nu-disk graph from the target formation once (default) "
+                             "or from the current positions every step")
+    parser.add_argument("--allow-disconnected", action="store_true",
+                        help="run even if the graph is disconnected (Assumption 1 fails)")
+    parser.add_argument("--tol", type=positive_float, default=DEFAULT_TOLERANCE,
+                        help="convergence tolerance relative to the formation size (1e-3)")
+    parser.add_argument("--out", metavar="FINAL.csv", help="write the final positions here")
+    add_json_flag(parser)
+    parser.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from hsiopt.errors import InputError
+    from hsiopt.io import parse_pair, read_points_csv, write_points_csv
+    from hsiopt.swarm.controller import (
+        ControllerGains,
+        FormationGoal,
+        converged,
+        execute_goal,
+        initial_state,
+    )
+
+    offsets = read_points_csv(args.shape, name="shape")
+    centroid = parse_pair(args.centroid, name="--centroid")
+    goal = FormationGoal(shape=offsets, scale=1.0, theta=0.0, centroid=centroid,
+                         radius=args.radius)
+    m = goal.n_agents
+    if args.initial is not None:
+        p0 = read_points_csv(args.initial, name="initial positions")
+        if p0.shape[0] != m:
+            raise InputError(f"{args.initial}: {p0.shape[0]} initial positions but the shape has "
+                             f"{m} agents")
+        spread = None
+    else:
+        extent = goal.target_offsets.max(axis=0) - goal.target_offsets.min(axis=0)
+        spread = args.spread if args.spread is not None else max(1.0, 2.0 * float(extent.max()))
+        rng = np.random.default_rng(args.seed)
+        p0 = np.asarray(centroid) + rng.uniform(-spread / 2, spread / 2, size=(m, 2))
+    gains = ControllerGains(alpha=args.alpha, kp=args.kp)
+    final, trace = execute_goal(
+        initial_state(p0), goal, gains, steps=args.steps, graph_from=args.graph_from,
+        record_every=max(1, args.steps), allow_disconnected=args.allow_disconnected,
+        on_divergence="stop",
+    )
+    ok = converged(trace, goal, tol=args.tol)
+    if args.out:
+        write_points_csv(args.out, final.positions)
+    payload = {
+        "agents": m,
+        "steps": trace.steps,
+        "formation_error": trace.formation_error,
+        "centroid_error": trace.centroid_error,
+        "converged": ok,
+        "diverged": trace.diverged,
+        "tolerance": args.tol,
+        "formation_size": goal.formation_size,
+        "alpha": gains.alpha,
+        "kp": gains.kp,
+        "radius": goal.radius,
+        "graph_from": args.graph_from,
+        "edges": int(trace.edges[-1]) if trace.edges.size else None,
+        "initial": "file" if args.initial is not None else {"seed": args.seed, "spread": spread},
+    }
+    ef, ec = trace.formation_error, trace.centroid_error
+    status = "diverged" if trace.diverged else ("converged" if ok else "not converged")
+    text = (
+        f"{m} agents, {trace.steps} steps, alpha = {gains.alpha}, k_p = {gains.kp}, "
+        f"nu = {goal.radius}: {status} (tolerance {args.tol} x formation size "
+        f"{goal.formation_size:.4g})\n"
+        f"  formation error e^f: {ef[0]:.4g} -> {ef[-1]:.3e}\n"
+        f"  centroid error  e^c: {ec[0]:.4g} -> {ec[-1]:.3e}"
+    )
+    if args.out:
+        text += f"\n  final positions written to {args.out}"
+    emit(args, payload, text)
+    return 0
+
