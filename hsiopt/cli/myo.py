@@ -1,0 +1,265 @@
+"""``hsiopt myo ...``: record from a Myo armband (or the synthetic one), inspect recordings, scan.
+
+Subcommands: ``record``, ``info``, ``scan``. Other modules add subcommands to this group without
+editing this file: a private module ``hsiopt/cli/_myo_<name>.py`` that defines
+``register_myo(myo_subparsers)`` is discovered and called by :func:`build_myo_group` (it should set
+``handler`` and ``command_path="myo <name>"`` on its parser, like the ones below).
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+
+from hsiopt.cli._common import add_json_flag, emit, nonnegative_int, positive_float
+
+
+def build_myo_group(subparsers):
+    """Add the ``myo`` group parser; return its sub-subparsers (for extension hooks)."""
+    group = subparsers.add_parser(
+        "myo",
+        help="Myo armband: record (BLE or synthetic), inspect recordings, scan",
+        description="Myo armband over Bluetooth LE (bleak): record EMG + IMU, inspect, scan.",
+    )
+    group.set_defaults(group_parser=group, command_path="myo")
+    myo_subparsers = group.add_subparsers(dest="myo_command", metavar="SUBCOMMAND")
+    _add_record(myo_subparsers)
+    _add_info(myo_subparsers)
+    _add_scan(myo_subparsers)
+    _run_extension_hooks(myo_subparsers)
+    return myo_subparsers
+
+
+def register(subparsers) -> None:
+    build_myo_group(subparsers)
+
+
+def _run_extension_hooks(myo_subparsers) -> None:
+    import hsiopt.cli as cli_package
+
+    for info in sorted(pkgutil.iter_modules(cli_package.__path__), key=lambda m: m.name):
+        if info.name.startswith("_myo_"):
+            module = importlib.import_module(f"hsiopt.cli.{info.name}")
+            hook = getattr(module, "register_myo", None)
+            if hook is not None:
+                hook(myo_subparsers)
+
+
+# -- record ------------------------------------------------------------------------------------
+
+
+def _add_record(myo_subparsers) -> None:
+    parser = myo_subparsers.add_parser(
+        "record",
+        help="record EMG + IMU to OUT_PREFIX_emg.csv, _imu.csv, _meta.json",
+        description=(
+            "Record a Myo armband over Bluetooth LE (scan for the control service, or --address / "
+            "--name) or the synthetic armband (--synthetic). Files are flushed every second, so an "
+            "interrupted recording keeps what was recorded; a lost connection is re-established "
+            "with back-off and the recording continues. Ctrl-C stops cleanly."
+        ),
+    )
+    parser.add_argument("out_prefix", metavar="OUT_PREFIX",
+                        help="files OUT_PREFIX_emg.csv, OUT_PREFIX_imu.csv, OUT_PREFIX_meta.json")
+    parser.add_argument("--address", help="Bluetooth address (macOS: device UUID) of the band")
+    parser.add_argument("--name", help="advertised name of the band")
+    parser.add_argument("--seconds", type=positive_float, default=None,
+                        help="length to record, s (default: until Ctrl-C; 10 with --synthetic)")
+    parser.add_argument("--synthetic", action="store_true",
+                        help="record the synthetic armband instead of a real one")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the synthetic armband")
+    parser.add_argument("--realtime", action="store_true",
+                        help="with --synthetic: pace samples at real time (default: as fast as possible)")
+    parser.add_argument("--scan-timeout", type=positive_float, default=10.0,
+                        help="how long to look for the band, s (default 10)")
+    parser.add_argument("--fsync", action="store_true", help="fsync the files at every flush")
+    add_json_flag(parser)
+    parser.set_defaults(handler=run_record, command_path="myo record")
+
+
+def run_record(args) -> int:
+    import threading
+
+    from hsiopt.errors import DeviceError, InputError
+    from hsiopt.myo.recording import Recorder, read_recording, record_source
+    from hsiopt.myo.samples import EMG_RATE_HZ, IMU_RATE_HZ
+
+    if args.synthetic and (args.address or args.name):
+        raise InputError("--synthetic cannot be combined with --address/--name")
+    seconds = args.seconds
+    counters = None
+    ble = None
+    if args.synthetic:
+        from hsiopt.myo.synthetic import SyntheticArmband
+
+        seconds = 10.0 if seconds is None else seconds
+        source = SyntheticArmband(seed=args.seed, seconds=seconds, realtime=args.realtime)
+        metadata = {
+            "source": "synthetic",
+            "seed": args.seed,
+            "modes": {"emg": 3, "imu": 1, "classifier": 0},
+            "rates_hz": {"emg": EMG_RATE_HZ, "imu": IMU_RATE_HZ},
+        }
+    else:
+        from hsiopt.myo.ble import MyoBleSource
+
+        ble = MyoBleSource(address=args.address, name=args.name, scan_timeout=args.scan_timeout)
+        try:
+            ble.start()
+        except DeviceError as exc:
+            raise DeviceError(f"{exc}; to record without an armband use --synthetic") from None
+        source = ble
+        counters = ble.counters
+        metadata = ble.metadata()
+    recorder = Recorder(args.out_prefix, metadata, fsync=args.fsync, counters=counters)
+    timer = None
+    if ble is not None and seconds is not None:
+        # stop even if no sample arrives (e.g. the band is out of range and reconnecting)
+        timer = threading.Timer(seconds + 2.0, ble.close)
+        timer.daemon = True
+        timer.start()
+    interrupted = False
+    error = None
+    try:
+        record_source(source, recorder, seconds)
+    except KeyboardInterrupt:
+        interrupted = True
+    except DeviceError as exc:  # the band was lost for good: keep what was recorded
+        error = exc
+    finally:
+        if timer is not None:
+            timer.cancel()
+        final = {"interrupted": interrupted}
+        if ble is not None:
+            ble.close()
+            final.update(ble.metadata())
+        recorder.close(**final)
+    summary = read_recording(args.out_prefix).summary()
+    payload = {
+        "prefix": str(args.out_prefix),
+        "source": "synthetic" if args.synthetic else "ble",
+        "device_address": summary["device_address"],
+        "firmware": summary["firmware"],
+        "duration_s": summary["duration_s"],
+        "emg_samples": summary["emg_samples"],
+        "imu_samples": summary["imu_samples"],
+        "emg_rate_hz": summary["emg_rate_measured_hz"],
+        "imu_rate_hz": summary["imu_rate_measured_hz"],
+        "malformed_dropped": summary["counters"].get("malformed_dropped", 0),
+        "emg_gaps": summary["emg_gaps"],
+        "imu_gaps": summary["imu_gaps"],
+        "reconnects": summary["counters"].get("reconnects", 0),
+        "interrupted": interrupted,
+        "files": summary["files"],
+    }
+    if error is not None:
+        payload["error"] = str(error)
+    text = _record_text(payload)
+    emit(args, payload, text)
+    return 2 if error is not None else 0
+
+
+def _rate(value) -> str:
+    return "n/a" if value is None else f"{value:.1f} Hz"
+
+
+def _record_text(p: dict) -> str:
+    lines = [
+        f"recorded {p['prefix']} ({p['source']}"
+        + (f", {p['device_address']}, firmware {p['firmware']}" if p["device_address"] else "")
+        + ")" + (" - interrupted" if p["interrupted"] else ""),
+        f"duration: {p['duration_s']:.2f} s",
+        f"EMG: {p['emg_samples']} samples ({_rate(p['emg_rate_hz'])}), gaps: {p['emg_gaps']}",
+        f"IMU: {p['imu_samples']} samples ({_rate(p['imu_rate_hz'])}), gaps: {p['imu_gaps']}",
+        f"malformed packets dropped: {p['malformed_dropped']}, reconnects: {p['reconnects']}",
+        "files: " + ", ".join(p["files"].values()),
+    ]
+    if "error" in p:
+        lines.append(f"stopped: {p['error']}")
+    return "\n".join(lines)
+
+
+# -- info --------------------------------------------------------------------------------------
+
+
+def _add_info(myo_subparsers) -> None:
+    parser = myo_subparsers.add_parser(
+        "info",
+        help="duration, sample counts, rates and gaps of a recording",
+        description=(
+            "Summarise a recording: an hsiopt prefix (or one of its files) or a plain EMG CSV "
+            "(8 integer columns per row, optional header, or time + 8 columns)."
+        ),
+    )
+    parser.add_argument("recording", metavar="RECORDING", help="prefix, _emg.csv file or plain CSV")
+    parser.add_argument("--rate", type=positive_float, default=None,
+                        help="EMG rate of a plain CSV, Hz (default 200 or the metadata's)")
+    parser.add_argument("--max-gaps", type=nonnegative_int, default=10,
+                        help="gaps to list in the text output (default 10)")
+    add_json_flag(parser)
+    parser.set_defaults(handler=run_info, command_path="myo info")
+
+
+def run_info(args) -> int:
+    from hsiopt.myo.recording import read_recording
+
+    summary = read_recording(args.recording, rate=args.rate).summary()
+    version = summary["format_version"]
+    lines = [
+        f"recording: {', '.join(summary['files'].values())}",
+        f"format: {'hsiopt v' + str(version) if version else 'plain EMG CSV'}"
+        + (f", source {summary['source']}" if summary["source"] else "")
+        + ("" if summary["closed"] is not False else " (not closed: interrupted recording)"),
+    ]
+    if summary["device_address"]:
+        lines.append(f"device: {summary['device_address']}, firmware {summary['firmware']}")
+    lines += [
+        f"duration: {summary['duration_s']:.3f} s",
+        f"EMG: {summary['emg_samples']} samples, nominal {_rate(summary['emg_rate_nominal_hz'])}, "
+        f"measured {_rate(summary['emg_rate_measured_hz'])}, gaps {summary['emg_gaps']} "
+        f"(~{summary['emg_missing_samples_estimate']} samples missing)",
+        f"IMU: {summary['imu_samples']} samples"
+        + (f", nominal {_rate(summary['imu_rate_nominal_hz'])}, measured "
+           f"{_rate(summary['imu_rate_measured_hz'])}, gaps {summary['imu_gaps']}"
+           if summary["imu_samples"] else ""),
+    ]
+    for gap in summary["emg_gap_list"][: args.max_gaps]:
+        lines.append(f"  EMG gap {gap['start']:.3f}-{gap['end']:.3f} s "
+                     f"({gap['duration'] * 1000:.0f} ms, ~{gap['missing_samples']} samples)")
+    if len(summary["emg_gap_list"]) > args.max_gaps:
+        lines.append(f"  ... {len(summary['emg_gap_list']) - args.max_gaps} more EMG gaps")
+    counters = summary["counters"]
+    if counters:
+        keys = ("emg_packets", "imu_packets", "malformed_dropped", "disconnects", "reconnects")
+        shown = [f"{k} {counters[k]}" for k in keys if k in counters]
+        if shown:
+            lines.append("counters: " + ", ".join(shown))
+    return emit(args, summary, "\n".join(lines))
+
+
+# -- scan --------------------------------------------------------------------------------------
+
+
+def _add_scan(myo_subparsers) -> None:
+    parser = myo_subparsers.add_parser(
+        "scan",
+        help="list Myo armbands in range",
+        description="Scan for devices advertising the Myo control service (bleak).",
+    )
+    parser.add_argument("--timeout", type=positive_float, default=5.0, help="scan time, s (default 5)")
+    add_json_flag(parser)
+    parser.set_defaults(handler=run_scan, command_path="myo scan")
+
+
+def run_scan(args) -> int:
+    from hsiopt.myo.ble import scan_myos
+
+    found = scan_myos(args.timeout)
+    if not found:
+        text = f"no Myo armband found in {args.timeout:g} s"
+    else:
+        text = "\n".join(
+            f"{d['address']}  {d['name'] or '?'}  rssi {d['rssi'] if d['rssi'] is not None else '?'}"
+            for d in found
+        )
+    return emit(args, {"devices": found, "timeout_s": args.timeout}, text)

@@ -1,0 +1,813 @@
+"""Recordings of armband streams: a crash-safe CSV writer and readers for hsiopt's and plain files.
+
+Files of a recording with prefix ``P`` (format version 1)
+--------------------------------------------------------
+``P_emg.csv``
+    Header ``t,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7``, then one row per sample: time in seconds
+    (6 decimals) and the 8 raw int8 values.
+``P_imu.csv``
+    Header ``t,qw,qx,qy,qz,ax,ay,az,gx,gy,gz``: time (s), unit quaternion (w, x, y, z),
+    acceleration (g) and angular velocity (deg/s).
+``P_meta.json``
+    ``{"format": "hsiopt.myo.recording", "format_version": 1, "start_time_utc", "source",
+    "device_address", "firmware", "modes", "rates_hz", "counters", "samples", "duration_s",
+    "closed", ...}``; written when the recording opens, rewritten at every flush (atomically) and
+    at :meth:`Recorder.close` (``"closed": true``).
+
+The :class:`Recorder` appends rows and flushes both CSVs at least every ``flush_interval`` seconds
+(1 s by default) from a background timer, also while no data arrive (a lost connection), so a crash
+or a killed process loses at most the last second. ``fsync=True`` also forces the data to the disk.
+
+Plain EMG CSVs (public Myo data sets)
+-------------------------------------
+:func:`read_emg_csv` also reads files with 8 integer columns per row (an optional header row; ``,``
+``;``, tab or whitespace separated; ``#`` comment lines and blank lines skipped). Times are
+synthesised as ``k / rate``. A file with 9 columns is read as *time + 8 channels* when the first
+column is a time: its header names it (``t``, ``time``, ``timestamp``, ``ts``, ...), or, without a
+header, the first column is non-decreasing and is not itself a valid EMG channel (some value
+outside -128..127 or not an integer). The time unit is inferred from the median sample spacing
+(s, ms, us or ns, whichever brings it closest to ``1 / rate``) and times are shifted to start at 0.
+Every value of a channel must be an integer in -128..127; a row with the wrong number of columns,
+NaN, a non-integer or an out-of-range value raises :class:`~hsiopt.errors.FileFormatError` naming
+the file and the line.
+
+Gaps (a sample spacing above ``gap_factor / rate``, default 3 sample periods) are reported in
+:attr:`Recording.emg_gaps` / :attr:`Recording.imu_gaps`, not treated as errors.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import os
+import re
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hsiopt.errors import FileFormatError, InputError
+from hsiopt.myo.samples import EMG_CHANNELS, EMG_RATE_HZ, IMU_RATE_HZ, EmgBlock, ImuBlock
+
+__all__ = [
+    "FORMAT_NAME",
+    "FORMAT_VERSION",
+    "EMG_COLUMNS",
+    "IMU_COLUMNS",
+    "Gap",
+    "Recording",
+    "Recorder",
+    "recording_paths",
+    "detect_gaps",
+    "read_emg_csv",
+    "read_imu_csv",
+    "read_recording",
+    "record_source",
+]
+
+FORMAT_NAME = "hsiopt.myo.recording"
+FORMAT_VERSION = 1
+EMG_COLUMNS = ("t",) + tuple(f"emg{k}" for k in range(EMG_CHANNELS))
+IMU_COLUMNS = ("t", "qw", "qx", "qy", "qz", "ax", "ay", "az", "gx", "gy", "gz")
+_TIME_NAMES = {"t", "time", "times", "timestamp", "timestamps", "ts", "time_s", "time_ms",
+               "time_us", "t_s", "t_ms", "seconds", "sec", "ms", "millis", "elapsed"}
+
+
+def recording_paths(prefix: str | os.PathLike) -> dict[str, Path]:
+    """The three file paths of a recording prefix: ``{"emg", "imu", "meta"}``."""
+    prefix = str(prefix)
+    return {
+        "emg": Path(prefix + "_emg.csv"),
+        "imu": Path(prefix + "_imu.csv"),
+        "meta": Path(prefix + "_meta.json"),
+    }
+
+
+@dataclass(frozen=True)
+class Gap:
+    """A hole in a stream's sample times.
+
+    Attributes
+    ----------
+    start, end : float
+        Times of the samples before and after the hole, s.
+    missing_samples : int
+        Estimated number of samples missing, ``round((end - start) * rate) - 1``.
+    """
+
+    start: float
+    end: float
+    missing_samples: int
+
+    @property
+    def duration(self) -> float:
+        """Length of the hole, s."""
+        return self.end - self.start
+
+
+def detect_gaps(t: np.ndarray, rate: float, gap_factor: float = 3.0) -> list[Gap]:
+    """Find spacings of ``t`` larger than ``gap_factor / rate``.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Sample times, s.
+    rate : float
+        Nominal sample rate, Hz.
+    gap_factor : float
+        Threshold in sample periods (> 1).
+    """
+    t = np.asarray(t, dtype=float)
+    if t.size < 2:
+        return []
+    dt = np.diff(t)
+    idx = np.flatnonzero(dt > gap_factor / rate)
+    return [
+        Gap(float(t[i]), float(t[i + 1]), max(int(round(dt[i] * rate)) - 1, 1)) for i in idx
+    ]
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A recording read back from disk.
+
+    Attributes
+    ----------
+    emg : EmgBlock
+        All EMG samples (times in s from the start of the recording).
+    imu : ImuBlock
+        All IMU samples (empty for EMG-only files).
+    metadata : dict
+        Contents of the ``_meta.json`` side file (empty for plain CSVs).
+    emg_gaps, imu_gaps : list of Gap
+        Holes in the sample times.
+    paths : dict
+        The files read.
+    emg_rate, imu_rate : float
+        Nominal rates, Hz.
+    """
+
+    emg: EmgBlock
+    imu: ImuBlock
+    metadata: dict = field(default_factory=dict)
+    emg_gaps: list = field(default_factory=list)
+    imu_gaps: list = field(default_factory=list)
+    paths: dict = field(default_factory=dict)
+    emg_rate: float = EMG_RATE_HZ
+    imu_rate: float = IMU_RATE_HZ
+
+    @property
+    def duration(self) -> float:
+        """Time from the first to the last sample of either stream, s."""
+        times = [b.t for b in (self.emg, self.imu) if len(b)]
+        if not times:
+            return 0.0
+        return float(max(t[-1] for t in times) - min(t[0] for t in times))
+
+    def summary(self) -> dict[str, Any]:
+        """Counts, measured rates, durations and gaps (JSON-ready)."""
+
+        def measured(block):
+            n = len(block)
+            if n < 2 or block.t[-1] <= block.t[0]:
+                return None
+            return (n - 1) / float(block.t[-1] - block.t[0])
+
+        def gaps(items):
+            return [
+                {"start": g.start, "end": g.end, "duration": g.duration,
+                 "missing_samples": g.missing_samples}
+                for g in items
+            ]
+
+        meta = self.metadata
+        return {
+            "files": {k: str(v) for k, v in self.paths.items()},
+            "format_version": meta.get("format_version"),
+            "source": meta.get("source"),
+            "device_address": meta.get("device_address"),
+            "firmware": (meta.get("firmware") or {}).get("version")
+            if isinstance(meta.get("firmware"), dict) else meta.get("firmware"),
+            "closed": meta.get("closed"),
+            "duration_s": self.duration,
+            "emg_samples": len(self.emg),
+            "imu_samples": len(self.imu),
+            "emg_rate_nominal_hz": self.emg_rate,
+            "imu_rate_nominal_hz": self.imu_rate if len(self.imu) else None,
+            "emg_rate_measured_hz": measured(self.emg),
+            "imu_rate_measured_hz": measured(self.imu),
+            "emg_gaps": len(self.emg_gaps),
+            "imu_gaps": len(self.imu_gaps),
+            "emg_missing_samples_estimate": int(sum(g.missing_samples for g in self.emg_gaps)),
+            "emg_gap_list": gaps(self.emg_gaps),
+            "imu_gap_list": gaps(self.imu_gaps),
+            "counters": meta.get("counters", {}),
+        }
+
+
+# ----------------------------------------------------------------------------------------------
+# writer
+
+
+def _utc_now() -> str:
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
+
+
+class Recorder:
+    """Append EMG and IMU blocks to a recording, flushing at least every ``flush_interval`` s.
+
+    Parameters
+    ----------
+    out_prefix : path-like
+        Files ``<prefix>_emg.csv``, ``<prefix>_imu.csv``, ``<prefix>_meta.json`` are created
+        (existing ones are replaced); the parent directory must exist.
+    metadata : dict, optional
+        Extra metadata (source, device address, firmware, modes, rates, ...), JSON-serialisable.
+    flush_interval : float
+        Maximum time data stay in memory, s.
+    fsync : bool
+        Also ``os.fsync`` at every flush (survives a power cut, costs disk writes).
+    counters : callable, optional
+        Called at every flush and at close; its dict is stored as ``"counters"`` in the metadata
+        (e.g. :meth:`hsiopt.myo.ble.MyoBleSource.counters`).
+
+    Examples
+    --------
+    >>> with Recorder("session1", {"source": "synthetic"}) as rec:   # doctest: +SKIP
+    ...     for block in source.blocks():
+    ...         rec.write(block)
+    """
+
+    def __init__(
+        self,
+        out_prefix: str | os.PathLike,
+        metadata: dict | None = None,
+        *,
+        flush_interval: float = 1.0,
+        fsync: bool = False,
+        counters: Callable[[], dict] | None = None,
+    ):
+        if not (math.isfinite(flush_interval) and flush_interval > 0):
+            raise InputError(f"flush_interval must be > 0 seconds, got {flush_interval!r}")
+        self.paths = recording_paths(out_prefix)
+        parent = self.paths["emg"].parent
+        if not parent.is_dir():
+            raise FileFormatError(f"cannot create recording {str(out_prefix)!r}: "
+                                  f"directory {str(parent)!r} does not exist")
+        self.flush_interval = float(flush_interval)
+        self.fsync = bool(fsync)
+        self._counters = counters
+        self.metadata: dict[str, Any] = {
+            "format": FORMAT_NAME,
+            "format_version": FORMAT_VERSION,
+            "start_time_utc": _utc_now(),
+            "source": None,
+            "device_address": None,
+            "firmware": None,
+            "modes": None,
+            "rates_hz": {"emg": EMG_RATE_HZ, "imu": IMU_RATE_HZ},
+            "columns": {"emg": list(EMG_COLUMNS), "imu": list(IMU_COLUMNS)},
+            "units": {"t": "s", "emg": "raw int8", "q": "unit quaternion", "a": "g",
+                      "g": "deg/s"},
+            "counters": {},
+        }
+        if metadata:
+            self.metadata.update(metadata)
+        self.emg_samples = 0
+        self.imu_samples = 0
+        self._last_t = -math.inf
+        self._first_t: float | None = None
+        self._lock = threading.Lock()
+        self._dirty = False
+        self._closed = False
+        self._emg = self.paths["emg"].open("w", newline="")
+        self._imu = self.paths["imu"].open("w", newline="")
+        self._emg.write(",".join(EMG_COLUMNS) + "\n")
+        self._imu.write(",".join(IMU_COLUMNS) + "\n")
+        with self._lock:
+            self._flush_locked()
+        self._stop = threading.Event()
+        self._timer = threading.Thread(target=self._flush_loop, name="recorder-flush", daemon=True)
+        self._timer.start()
+
+    def update_metadata(self, **entries: Any) -> None:
+        """Add or replace metadata entries (written at the next flush)."""
+        with self._lock:
+            self.metadata.update(entries)
+            self._dirty = True
+
+    def write(self, block: EmgBlock | ImuBlock) -> None:
+        """Append one block (EMG or IMU)."""
+        if isinstance(block, EmgBlock):
+            self.write_emg(block.t, block.emg)
+        elif isinstance(block, ImuBlock):
+            self.write_imu(block.t, block.quaternion, block.accel, block.gyro)
+        else:
+            raise InputError(f"cannot record a {type(block).__name__}; expected EmgBlock/ImuBlock")
+
+    def write_emg(self, t: np.ndarray, emg: np.ndarray) -> None:
+        """Append EMG samples: times (n,) in s and values (n, 8) in -128..127."""
+        t = np.asarray(t, dtype=float).reshape(-1)
+        emg = np.asarray(emg)
+        if emg.shape != (t.size, EMG_CHANNELS):
+            raise InputError(f"EMG block must have shape {t.size}x8, got "
+                             f"{'x'.join(map(str, emg.shape))}")
+        if not np.all(np.isfinite(t)):
+            raise InputError("EMG sample times must be finite")
+        text = "".join(
+            f"{ti:.6f}," + ",".join(map(str, row)) + "\n"
+            for ti, row in zip(t.tolist(), emg.astype(np.int64).tolist())
+        )
+        with self._lock:
+            self._check_open()
+            self._emg.write(text)
+            self.emg_samples += t.size
+            self._note_times(t)
+
+    def write_imu(self, t, quaternion, accel, gyro) -> None:
+        """Append IMU samples: times (n,), quaternion (n, 4), accel (n, 3) g, gyro (n, 3) deg/s."""
+        t = np.asarray(t, dtype=float).reshape(-1)
+        values = np.hstack([
+            np.asarray(quaternion, float).reshape(t.size, 4),
+            np.asarray(accel, float).reshape(t.size, 3),
+            np.asarray(gyro, float).reshape(t.size, 3),
+        ])
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(values))):
+            raise InputError("IMU samples must be finite")
+        text = "".join(
+            f"{ti:.6f}," + ",".join(f"{v:.10g}" for v in row) + "\n"
+            for ti, row in zip(t.tolist(), values.tolist())
+        )
+        with self._lock:
+            self._check_open()
+            self._imu.write(text)
+            self.imu_samples += t.size
+            self._note_times(t)
+
+    def flush(self) -> None:
+        """Flush both CSVs and rewrite the metadata file now."""
+        with self._lock:
+            if not self._closed:
+                self._flush_locked()
+
+    def close(self, **final_metadata: Any) -> dict[str, Any]:
+        """Flush, write the final metadata (``closed: true``) and close the files.
+
+        Returns the final metadata. Calling it twice is harmless.
+        """
+        self._stop.set()
+        if self._timer.is_alive() and threading.current_thread() is not self._timer:
+            self._timer.join(2.0 * self.flush_interval + 1.0)
+        with self._lock:
+            if self._closed:
+                return dict(self.metadata)
+            self.metadata.update(final_metadata)
+            self.metadata["closed"] = True
+            self.metadata["end_time_utc"] = _utc_now()
+            self._flush_locked()
+            self._emg.close()
+            self._imu.close()
+            self._closed = True
+            return dict(self.metadata)
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # internals
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise InputError("recording is closed")
+        self._dirty = True
+
+    def _note_times(self, t: np.ndarray) -> None:
+        if t.size:
+            if self._first_t is None:
+                self._first_t = float(t[0])
+            self._last_t = max(self._last_t, float(t[-1]))
+
+    def _flush_loop(self) -> None:
+        while not self._stop.wait(self.flush_interval / 2.0):
+            with self._lock:
+                if not self._closed and self._dirty:
+                    self._flush_locked()
+
+    def _flush_locked(self) -> None:
+        for handle in (self._emg, self._imu):
+            handle.flush()
+            if self.fsync:
+                os.fsync(handle.fileno())
+        meta = self.metadata
+        meta.setdefault("closed", False)
+        meta["samples"] = {"emg": self.emg_samples, "imu": self.imu_samples}
+        meta["duration_s"] = (
+            0.0 if self._first_t is None else max(self._last_t - self._first_t, 0.0)
+        )
+        if self._counters is not None:
+            try:
+                meta["counters"] = dict(self._counters())
+            except Exception as exc:  # noqa: BLE001 - counters are informative
+                meta["counters"] = {"error": f"{type(exc).__name__}: {exc}"}
+        from hsiopt.io import dumps_json
+
+        tmp = self.paths["meta"].with_name(self.paths["meta"].name + ".tmp")
+        tmp.write_text(dumps_json(meta, indent=2) + "\n")
+        if self.fsync:
+            with tmp.open("rb") as handle:
+                os.fsync(handle.fileno())
+        os.replace(tmp, self.paths["meta"])
+        self._dirty = False
+
+
+def record_source(
+    source,
+    recorder: Recorder,
+    seconds: float | None = None,
+    on_block: Callable | None = None,
+) -> dict[str, Any]:
+    """Copy a source's blocks into ``recorder`` until it ends or ``seconds`` of samples are in.
+
+    ``seconds`` counts sample time from the first sample. Returns ``{"emg_samples",
+    "imu_samples", "duration_s"}``. The recorder is not closed.
+    """
+    first = None
+    for block in source.blocks():
+        if len(block) == 0:
+            continue
+        if first is None:
+            first = float(block.t[0])
+        if seconds is not None and float(block.t[0]) - first >= seconds:
+            break
+        recorder.write(block)
+        if on_block is not None:
+            on_block(block)
+    return {
+        "emg_samples": recorder.emg_samples,
+        "imu_samples": recorder.imu_samples,
+        "duration_s": recorder.metadata.get("duration_s", 0.0)
+        if recorder._first_t is None else recorder._last_t - recorder._first_t,
+    }
+
+
+# ----------------------------------------------------------------------------------------------
+# readers
+
+_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+
+
+def _open_text(path: Path, what: str):
+    try:
+        return path.open(newline="", encoding="utf-8-sig")
+    except OSError as exc:
+        raise FileFormatError(f"cannot read {what} {str(path)!r}: {exc.strerror}") from None
+
+
+def _split(line: str, delimiter: str | None) -> list[str]:
+    fields = line.split(delimiter) if delimiter is not None else line.split()
+    fields = [f.strip() for f in fields]
+    while fields and fields[-1] == "":
+        fields.pop()
+    return fields
+
+
+def _guess_delimiter(line: str) -> str | None:
+    for candidate in (",", ";", "\t"):
+        if candidate in line:
+            return candidate
+    return None
+
+
+def _data_lines(path: Path, what: str):
+    """Yield (line number, stripped text) of non-blank, non-comment lines."""
+    handle = _open_text(path, what)
+    with handle:
+        try:
+            for lineno, line in enumerate(handle, start=1):
+                text = line.strip()
+                if text and not text.startswith("#"):
+                    yield lineno, text
+        except UnicodeDecodeError:
+            raise FileFormatError(f"{path}: not a text CSV file") from None
+
+
+def _is_number(text: str) -> bool:
+    if _NUMBER.match(text):
+        return True
+    return text.lower() in {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity"}
+
+
+def _parse_channel(text: str, path: Path, lineno: int, column: int) -> int:
+    try:
+        value = float(text)
+    except ValueError:
+        raise FileFormatError(
+            f"{path}: line {lineno}: column {column}: not a number: {text!r}"
+        ) from None
+    if not math.isfinite(value):
+        raise FileFormatError(f"{path}: line {lineno}: column {column}: {text!r} is not finite")
+    if value != int(value):
+        raise FileFormatError(
+            f"{path}: line {lineno}: column {column}: EMG value {text!r} is not an integer"
+        )
+    if not -128 <= value <= 127:
+        raise FileFormatError(
+            f"{path}: line {lineno}: column {column}: EMG value {text!r} is outside -128..127"
+        )
+    return int(value)
+
+
+def _parse_time(text: str, path: Path, lineno: int) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise FileFormatError(f"{path}: line {lineno}: time {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise FileFormatError(f"{path}: line {lineno}: time {text!r} is not finite")
+    return value
+
+
+def _infer_time_scale(raw: np.ndarray, rate: float, path: Path) -> float:
+    """Seconds per unit of a time column (1, 1e-3, 1e-6 or 1e-9) from its median spacing."""
+    dt = np.diff(raw)
+    positive = dt[dt > 0]
+    if positive.size == 0:
+        raise FileFormatError(f"{path}: the time column never increases")
+    median = float(np.median(positive))
+    best = min((1.0, 1e-3, 1e-6, 1e-9), key=lambda s: abs(math.log(median * s * rate)))
+    if abs(math.log(median * best * rate)) > math.log(4.0):
+        raise FileFormatError(
+            f"{path}: cannot interpret the time column: median spacing {median:g} is not close to "
+            f"1/{rate:g} s in s, ms, us or ns"
+        )
+    return best
+
+
+def read_emg_csv(
+    path: str | os.PathLike, rate: float = EMG_RATE_HZ, *, gap_factor: float = 3.0
+) -> tuple[EmgBlock, list[Gap]]:
+    """Read EMG from hsiopt's ``_emg.csv`` or a plain 8-column (or time + 8) CSV.
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file (see the module docstring for the accepted layouts).
+    rate : float
+        Sample rate, Hz, used to synthesise times (8-column files), to infer the time unit
+        (9-column files) and for gap detection.
+    gap_factor : float
+        Gap threshold in sample periods.
+
+    Returns
+    -------
+    emg : EmgBlock
+        Times (n,) in s and values (n, 8) int8.
+    gaps : list of Gap
+
+    Raises
+    ------
+    FileFormatError
+        Unreadable file, no samples, or a bad row (the message names the file and line).
+    """
+    path = Path(path)
+    if not (math.isfinite(rate) and rate > 0):
+        raise InputError(f"rate must be > 0 Hz, got {rate!r}")
+    delimiter: str | None = None
+    n_columns: int | None = None
+    has_time: bool | None = None
+    own_format = False
+    times: list[float] = []
+    values: list[list[int]] = []
+    raw_first: list[str] = []
+    first_data_line = 0
+    pending: list[tuple[int, list[str]]] = []  # headerless 9-column rows before time detection
+
+    for lineno, text in _data_lines(path, "EMG file"):
+        if n_columns is None:
+            delimiter = _guess_delimiter(text)
+            fields = _split(text, delimiter)
+            if not all(_is_number(f) for f in fields):  # header row
+                names = [f.strip().strip('"').strip("'").lower() for f in fields]
+                if len(names) == 9 and (
+                    names[0] in _TIME_NAMES or names[0].split("_")[0] in {"t", "time", "timestamp"}
+                ):
+                    has_time = True
+                    own_format = tuple(names) == EMG_COLUMNS
+                elif len(names) == 8:
+                    has_time = False
+                elif len(names) == 9:
+                    raise FileFormatError(
+                        f"{path}: line {lineno}: 9 columns but the first ({fields[0]!r}) is not "
+                        "named like a time column (t, time, timestamp)"
+                    )
+                else:
+                    raise FileFormatError(
+                        f"{path}: line {lineno}: expected 8 EMG columns (or time + 8), "
+                        f"found {len(names)} in the header"
+                    )
+                n_columns = len(names)
+                continue
+            n_columns = len(fields)
+            if n_columns not in (8, 9):
+                raise FileFormatError(
+                    f"{path}: line {lineno}: expected 8 EMG columns (or time + 8), found {n_columns}"
+                )
+            has_time = False if n_columns == 8 else None
+            first_data_line = lineno
+            raw_first = fields
+        fields = _split(text, delimiter)
+        if len(fields) != n_columns:
+            raise FileFormatError(
+                f"{path}: line {lineno}: expected {n_columns} columns, found {len(fields)}"
+            )
+        if has_time is None:
+            pending.append((lineno, fields))
+            continue
+        if has_time:
+            times.append(_parse_time(fields[0], path, lineno))
+            fields = fields[1:]
+        values.append([_parse_channel(f, path, lineno, c + 1 + bool(has_time))
+                       for c, f in enumerate(fields)])
+
+    if has_time is None and pending:
+        has_time = _first_column_is_time(pending, path)
+        for lineno, fields in pending:
+            if has_time:
+                times.append(_parse_time(fields[0], path, lineno))
+                fields = fields[1:]
+                values.append([_parse_channel(f, path, lineno, c + 2) for c, f in enumerate(fields)])
+            else:
+                raise FileFormatError(
+                    f"{path}: line {first_data_line}: 9 columns: expected time + 8 EMG channels, but "
+                    f"the first column ({raw_first[0]!r}, ...) is not a time column"
+                )
+    if not values:
+        raise FileFormatError(f"{path}: no EMG samples found")
+    emg = np.asarray(values, dtype=np.int8)
+    if has_time:
+        raw = np.asarray(times, dtype=float)
+        bad = np.flatnonzero(np.diff(raw) < 0)
+        if bad.size:
+            raise FileFormatError(f"{path}: sample times decrease at data row {bad[0] + 2}")
+        if own_format:
+            t = raw
+        elif raw.size > 1 and np.all(np.diff(raw) == 1):  # a sample index 0, 1, 2, ...
+            t = (raw - raw[0]) / rate
+        else:
+            scale = _infer_time_scale(raw, rate, path) if raw.size > 1 else 1.0
+            t = (raw - raw[0]) * scale
+    else:
+        t = np.arange(emg.shape[0]) / rate
+    return EmgBlock(t=t, emg=emg), detect_gaps(t, rate, gap_factor)
+
+
+def _first_column_is_time(rows: list[tuple[int, list[str]]], path: Path) -> bool:
+    """A headerless 9-column file: is the first column a time (non-decreasing, not an EMG value)?"""
+    first = []
+    for lineno, fields in rows:
+        try:
+            first.append(float(fields[0]))
+        except ValueError:
+            raise FileFormatError(
+                f"{path}: line {lineno}: column 1: not a number: {fields[0]!r}"
+            ) from None
+    first = np.asarray(first)
+    if not np.all(np.isfinite(first)):
+        return False
+    non_decreasing = bool(np.all(np.diff(first) >= 0))
+    valid_channel = bool(np.all((first == np.round(first)) & (first >= -128) & (first <= 127)))
+    return non_decreasing and (not valid_channel or _looks_like_counter(first))
+
+
+def _looks_like_counter(first: np.ndarray) -> bool:
+    """A short file whose first column is 0, 1, 2, ... (a sample index) within int8 range."""
+    return first.size >= 8 and bool(np.all(np.diff(first) == 1))
+
+
+def read_imu_csv(path: str | os.PathLike, *, gap_factor: float = 3.0,
+                 rate: float = IMU_RATE_HZ) -> tuple[ImuBlock, list[Gap]]:
+    """Read hsiopt's ``_imu.csv`` (header ``t,qw,qx,qy,qz,ax,ay,az,gx,gy,gz``).
+
+    Raises
+    ------
+    FileFormatError
+        Unreadable file, wrong header, or a bad row (names the file and line).
+    """
+    path = Path(path)
+    rows: list[list[float]] = []
+    header_seen = False
+    for lineno, text in _data_lines(path, "IMU file"):
+        fields = _split(text, ",")
+        if not header_seen:
+            names = tuple(f.lower() for f in fields)
+            if names != IMU_COLUMNS:
+                raise FileFormatError(
+                    f"{path}: line {lineno}: expected the header {','.join(IMU_COLUMNS)}"
+                )
+            header_seen = True
+            continue
+        if len(fields) != len(IMU_COLUMNS):
+            raise FileFormatError(
+                f"{path}: line {lineno}: expected {len(IMU_COLUMNS)} columns, found {len(fields)}"
+            )
+        try:
+            row = [float(f) for f in fields]
+        except ValueError:
+            raise FileFormatError(f"{path}: line {lineno}: non-numeric value") from None
+        if not all(math.isfinite(v) for v in row):
+            raise FileFormatError(f"{path}: line {lineno}: NaN or infinite value")
+        rows.append(row)
+    if not header_seen:
+        raise FileFormatError(f"{path}: empty IMU file (no header)")
+    data = np.asarray(rows, dtype=float).reshape(-1, len(IMU_COLUMNS))
+    if data.shape[0] > 1 and np.any(np.diff(data[:, 0]) < 0):
+        raise FileFormatError(f"{path}: IMU sample times decrease")
+    block = ImuBlock(t=data[:, 0], quaternion=data[:, 1:5], accel=data[:, 5:8], gyro=data[:, 8:11])
+    return block, detect_gaps(block.t, rate, gap_factor)
+
+
+def _load_meta(path: Path) -> dict:
+    from hsiopt.io import load_json
+
+    meta = load_json(path, name="recording metadata")
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
+        raise FileFormatError(f"{path}: not an hsiopt recording metadata file")
+    version = meta.get("format_version")
+    if not isinstance(version, int) or version < 1 or version > FORMAT_VERSION:
+        raise FileFormatError(
+            f"{path}: unsupported recording format_version {version!r} "
+            f"(this hsiopt reads up to {FORMAT_VERSION})"
+        )
+    return meta
+
+
+def read_recording(
+    prefix_or_path: str | os.PathLike, rate: float | None = None, *, gap_factor: float = 3.0
+) -> Recording:
+    """Read a recording: an hsiopt prefix (or one of its files) or a plain EMG CSV.
+
+    Parameters
+    ----------
+    prefix_or_path : path-like
+        ``P`` (reads ``P_emg.csv``, and ``P_imu.csv`` / ``P_meta.json`` if present), any of
+        those three files, or a plain EMG CSV.
+    rate : float, optional
+        EMG rate, Hz (default: the metadata's, else 200).
+    gap_factor : float
+        Gap threshold in sample periods.
+    """
+    text = str(prefix_or_path)
+    prefix = None
+    for suffix in ("_emg.csv", "_imu.csv", "_meta.json"):
+        if text.endswith(suffix):
+            prefix = text[: -len(suffix)]
+            break
+    if prefix is None:
+        if recording_paths(text)["emg"].exists():
+            prefix = text
+        elif Path(text).is_file():
+            emg_rate = float(rate) if rate is not None else EMG_RATE_HZ
+            emg, gaps = read_emg_csv(text, emg_rate, gap_factor=gap_factor)
+            return Recording(
+                emg=emg,
+                imu=_empty_imu(),
+                metadata={},
+                emg_gaps=gaps,
+                paths={"emg": Path(text)},
+                emg_rate=emg_rate,
+            )
+        else:
+            raise FileFormatError(
+                f"no recording at {text!r}: expected {text}_emg.csv or an EMG CSV file"
+            )
+    paths = recording_paths(prefix)
+    meta = _load_meta(paths["meta"]) if paths["meta"].exists() else {}
+    rates = meta.get("rates_hz") if isinstance(meta.get("rates_hz"), dict) else {}
+    emg_rate = float(rate) if rate is not None else float(rates.get("emg", EMG_RATE_HZ))
+    imu_rate = float(rates.get("imu", IMU_RATE_HZ))
+    if not paths["emg"].exists():
+        raise FileFormatError(f"recording {prefix!r} has no EMG file {str(paths['emg'])!r}")
+    emg, emg_gaps = read_emg_csv(paths["emg"], emg_rate, gap_factor=gap_factor)
+    found = {"emg": paths["emg"]}
+    if paths["imu"].exists():
+        imu, imu_gaps = read_imu_csv(paths["imu"], gap_factor=gap_factor, rate=imu_rate)
+        found["imu"] = paths["imu"]
+    else:
+        imu, imu_gaps = _empty_imu(), []
+    if meta:
+        found["meta"] = paths["meta"]
+    return Recording(
+        emg=emg, imu=imu, metadata=meta, emg_gaps=emg_gaps, imu_gaps=imu_gaps, paths=found,
+        emg_rate=emg_rate, imu_rate=imu_rate,
+    )
+
+
+def _empty_imu() -> ImuBlock:
+    return ImuBlock(t=np.zeros(0), quaternion=np.zeros((0, 4)), accel=np.zeros((0, 3)),
+                    gyro=np.zeros((0, 3)))
+
