@@ -1,0 +1,721 @@
+"""The behaviour specifier (Problem 2 of the paper): polygon -> M agent slots ``z^d``.
+
+The human draws a polygon ``S^d``; the interpreter turns it into the relative positions of the
+``M`` agents that represent it. The paper (Section "Problem 2: Behavior Specifier") lays a uniform
+square grid ("meshgrid") of density ``M / area(S^d)`` over the bounding box and keeps the grid points
+inside the polygon. That gives only *about* ``M`` points; :func:`fill_polygon` adjusts the grid
+spacing until *exactly* ``M`` points fit and documents how it breaks ties when no spacing does.
+
+The polygon keeps the units it was drawn in (see DESIGN.md, "Shapes"): the formation it stands for
+is ``c + s R(theta) z`` with ``z = fill.points`` centred (``sum_i z_i = 0``).
+
+Public API
+----------
+validate_polygon(vertices) -> ndarray (n, 2)
+    Check a vertex list (shapely) and return it cleaned and counter-clockwise.
+fill_polygon(vertices, n_agents) -> FormationFill
+    Exactly ``n_agents`` grid points inside the polygon, centred.
+FormationFill
+    Result: ``points`` (M, 2) centred, ``spacing``, ``offset`` (raw = points + offset), ...
+
+Errors (all subclasses of :class:`hsiopt.errors.PolygonError`): :class:`InvalidVerticesError`,
+:class:`NonFiniteVertexError`, :class:`PolygonRangeError`, :class:`TooFewVerticesError`,
+:class:`DegeneratePolygonError`, :class:`SelfIntersectingPolygonError`.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hsiopt.errors import InputError, PolygonError, SolverError
+
+__all__ = [
+    "FormationFill",
+    "validate_polygon",
+    "fill_polygon",
+    "polygon_area",
+    "InvalidVerticesError",
+    "NonFiniteVertexError",
+    "PolygonRangeError",
+    "TooFewVerticesError",
+    "DegeneratePolygonError",
+    "SelfIntersectingPolygonError",
+    "GRID_PHASES",
+]
+
+
+# --------------------------------------------------------------------------------------------
+# Errors
+# --------------------------------------------------------------------------------------------
+
+
+class InvalidVerticesError(PolygonError):
+    """The vertices are not an (n, 2) array of numbers."""
+
+
+class NonFiniteVertexError(PolygonError):
+    """A vertex coordinate is NaN or infinite."""
+
+
+class PolygonRangeError(PolygonError):
+    """A coordinate is so large that areas and grid spacings would overflow."""
+
+
+class TooFewVerticesError(PolygonError):
+    """Fewer than 3 distinct vertices remain after dropping repeated ones."""
+
+
+class DegeneratePolygonError(PolygonError):
+    """The polygon has no area: its vertices are (numerically) collinear."""
+
+
+class SelfIntersectingPolygonError(PolygonError):
+    """The polygon is not simple: two edges cross or the boundary touches itself."""
+
+
+# --------------------------------------------------------------------------------------------
+# Validation
+# --------------------------------------------------------------------------------------------
+
+#: Largest accepted absolute coordinate (squares of coordinates must stay far from overflow).
+MAX_COORDINATE = 1e150
+
+#: Relative area below which a polygon counts as degenerate: area <= tol * (bounding-box diagonal)^2.
+DEGENERATE_AREA_TOL = 1e-14
+
+
+def polygon_area(vertices: np.ndarray) -> float:
+    """Signed shoelace area of a closed vertex ring (positive when counter-clockwise).
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 2)
+        Vertices in order; the ring is closed implicitly (no repeated first vertex needed).
+
+    Returns
+    -------
+    area : float
+        Signed area in squared vertex units.
+    """
+    v = np.asarray(vertices, dtype=float)
+    # shift by the first vertex so large offsets do not cancel catastrophically
+    x = v[:, 0] - v[0, 0]
+    y = v[:, 1] - v[0, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def _fmt(value: float) -> str:
+    return f"{value:.6g}"
+
+
+def _edges_near(vertices: np.ndarray, point: tuple[float, float], tol: float) -> list[int]:
+    """0-based indices of the edges (v_i -> v_{i+1}) passing within ``tol`` of ``point``."""
+    a = vertices
+    b = np.roll(vertices, -1, axis=0)
+    d = b - a
+    p = np.asarray(point, dtype=float)
+    length2 = np.einsum("ij,ij->i", d, d)
+    t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    dist = np.linalg.norm(a + t[:, None] * d - p, axis=1)
+    return [int(i) for i in np.flatnonzero(dist <= tol)]
+
+
+def validate_polygon(vertices) -> np.ndarray:
+    """Check a polygon given by its vertices and return the cleaned, counter-clockwise vertex array.
+
+    Checks, in this order (each failure raises its own :class:`~hsiopt.errors.PolygonError`
+    subclass whose message names the defect):
+
+    1. ``vertices`` is an (n, 2) array of numbers (:class:`InvalidVerticesError`);
+    2. every coordinate is finite (:class:`NonFiniteVertexError`, naming the 1-based vertex) and
+       at most :data:`MAX_COORDINATE` in magnitude (:class:`PolygonRangeError`);
+    3. repeated vertices are dropped: a closing vertex equal to the first one, and consecutive
+       exact duplicates; then at least 3 distinct vertices must remain (:class:`TooFewVerticesError`);
+    4. the vertices are not all collinear (:class:`DegeneratePolygonError`);
+    5. the ring is simple, i.e. shapely's ``is_valid`` holds: no two edges cross and the boundary
+       does not touch itself (:class:`SelfIntersectingPolygonError`, naming the point reported by
+       shapely's ``is_valid_reason`` and the 1-based edges that meet there);
+    6. the area is positive relative to the size: ``area > 1e-14 * diag(bbox)^2``
+       (:class:`DegeneratePolygonError`).
+
+    Orientation is irrelevant: clockwise input is returned reversed (counter-clockwise), keeping the
+    first vertex first. Collinear intermediate vertices are kept (they are the user's vertices).
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 2)
+        Polygon vertices in drawing order, in any units.
+
+    Returns
+    -------
+    vertices : ndarray, shape (n', 2), float
+        The cleaned vertices (n' <= n), counter-clockwise, not closed (first != last).
+
+    Raises
+    ------
+    InvalidVerticesError, NonFiniteVertexError, PolygonRangeError, TooFewVerticesError,
+    DegeneratePolygonError, SelfIntersectingPolygonError
+        All subclasses of :class:`hsiopt.errors.PolygonError` (itself an ``InputError``/``ValueError``).
+    """
+    try:
+        v = np.array(vertices, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidVerticesError("polygon vertices must be numbers in an (n, 2) array") from None
+    if v.ndim != 2 or v.shape[1] != 2:
+        shape = "x".join(map(str, v.shape)) or "scalar"
+        raise InvalidVerticesError(f"polygon vertices must be an (n, 2) array, got shape {shape}")
+    bad = np.flatnonzero(~np.all(np.isfinite(v), axis=1))
+    if bad.size:
+        k = int(bad[0])
+        raise NonFiniteVertexError(
+            f"polygon vertex {k + 1} ({_fmt(v[k, 0])}, {_fmt(v[k, 1])}) is not finite"
+        )
+    if v.size and np.max(np.abs(v)) > MAX_COORDINATE:
+        k = int(np.argmax(np.max(np.abs(v), axis=1)))
+        raise PolygonRangeError(
+            f"polygon vertex {k + 1} ({_fmt(v[k, 0])}, {_fmt(v[k, 1])}) exceeds the supported "
+            f"coordinate range |x|, |y| <= {MAX_COORDINATE:g}"
+        )
+    n_given = len(v)
+    if n_given >= 2:
+        keep = np.any(v != np.roll(v, 1, axis=0), axis=1)
+        if not keep.any():  # all vertices identical
+            keep[0] = True
+        v = v[keep]
+    if len(v) < 3:
+        dropped = n_given - len(v)
+        note = f" after dropping {dropped} repeated vertices" if dropped else ""
+        raise TooFewVerticesError(
+            f"a polygon needs at least 3 distinct vertices, got {len(v)}{note}"
+        )
+
+    import shapely
+    from shapely.geometry import MultiPoint, Polygon
+
+    extent = float(np.max(np.ptp(v, axis=0)))
+    diag2 = float(np.sum(np.ptp(v, axis=0) ** 2))
+    hull_area = MultiPoint(v - v[0]).convex_hull.area
+    if not hull_area > DEGENERATE_AREA_TOL * diag2:
+        raise DegeneratePolygonError(
+            f"polygon has no area: its {len(v)} vertices are collinear (extent {_fmt(extent)})"
+        )
+    polygon = Polygon(v)
+    if not polygon.is_valid:
+        reason = shapely.is_valid_reason(polygon)
+        match = re.search(r"\[\s*([-+0-9.eE]+)\s+([-+0-9.eE]+)\s*\]", reason)
+        kind = "boundary touches itself" if reason.startswith("Ring Self") else "edges cross"
+        where = ""
+        if match:
+            point = (float(match.group(1)), float(match.group(2)))
+            tol = 1e-9 * max(extent, 1e-300) + 1e-12 * float(np.max(np.abs(v)))
+            edges = _edges_near(v, point, tol)
+            where = f" at ({_fmt(point[0])}, {_fmt(point[1])})"
+            if len(edges) >= 2:
+                n = len(v)
+                names = ", ".join(f"{i + 1} (v{i + 1}-v{(i + 1) % n + 1})" for i in edges)
+                where += f" (edges {names})"
+        elif reason:
+            where = f" ({reason})"
+        raise SelfIntersectingPolygonError(f"polygon is not simple: {kind}{where}")
+    area = polygon_area(v)
+    if not abs(area) > DEGENERATE_AREA_TOL * diag2:
+        raise DegeneratePolygonError(
+            f"polygon area {_fmt(abs(area))} is zero relative to its size (extent {_fmt(extent)})"
+        )
+    if area < 0:
+        v = np.concatenate([v[:1], v[:0:-1]])
+    return np.ascontiguousarray(v)
+
+
+# --------------------------------------------------------------------------------------------
+# The grid fill
+# --------------------------------------------------------------------------------------------
+
+def _r2_phases(count: int) -> tuple[tuple[float, float], ...]:
+    """(0, 0) followed by the R2 low-discrepancy sequence (Roberts 2018) in the unit square."""
+    g = 1.324717957244746  # plastic number: x^3 = x + 1
+    a1, a2 = 1.0 / g, 1.0 / g**2
+    out = [(0.0, 0.0)]
+    for n in range(1, count):
+        out.append(((0.5 + a1 * n) % 1.0, (0.5 + a2 * n) % 1.0))
+    return tuple(out)
+
+
+#: Grid phases tried in order, as fractions of the spacing added to the anchor. (0, 0) puts a grid
+#: point on the anchor (the centroid when it lies in the polygon), which keeps mirror-symmetric
+#: shapes symmetric; the rest are well-spread (R2 sequence) phases that break the coincidences
+#: (mirror pairs, whole rows along horizontal edges) that make the count jump over M.
+GRID_PHASES: tuple[tuple[float, float], ...] = _r2_phases(8)
+
+#: Default cap on grid counts evaluated over all phases before falling back to the tie-break rule.
+MAX_EVALUATIONS = 200
+
+_EPS = np.finfo(float).eps
+
+#: Smallest grid spacing tried, relative to the larger bounding-box side (bounds rows to ~10^6).
+MIN_RELATIVE_SPACING = 1e-6
+
+
+@dataclass(frozen=True)
+class FormationFill:
+    """Exactly ``n_agents`` grid points filling a polygon, centred.
+
+    Attributes
+    ----------
+    points : ndarray, shape (M, 2)
+        Agent slots ``z^d``, centred: ``points.sum(axis=0) == 0`` up to rounding. Same units as the
+        polygon. Ordered row by row (increasing y), left to right within a row.
+    spacing : float
+        Grid spacing actually used (same units as the vertices). Neighbouring slots are this far apart.
+    offset : ndarray, shape (2,)
+        Mean of the raw (uncentred) grid points: ``raw_points = points + offset`` lie in the polygon
+        in its own coordinates.
+    n_agents : int
+        M.
+    vertices : ndarray, shape (n, 2)
+        The validated, counter-clockwise polygon (see :func:`validate_polygon`).
+    area : float
+        Polygon area (squared units).
+    grid_count : int
+        Number of grid points inside the polygon at ``spacing`` and ``phase`` before any were dropped;
+        ``grid_count == n_agents`` when the search found an exact fit.
+    phase : ndarray, shape (2,)
+        Grid phase in units of the spacing: grid points are ``anchor + spacing * (j + phase)``.
+    anchor : ndarray, shape (2,)
+        Grid anchor: the polygon's centroid if it lies in the polygon, else shapely's
+        ``representative_point`` (always inside).
+    """
+
+    points: np.ndarray
+    spacing: float
+    offset: np.ndarray
+    n_agents: int
+    vertices: np.ndarray
+    area: float
+    grid_count: int
+    phase: np.ndarray
+    anchor: np.ndarray
+    evaluations: int = field(default=0, compare=False)
+
+    @property
+    def exact(self) -> bool:
+        """True when exactly ``n_agents`` grid points fitted (no point was dropped)."""
+        return self.grid_count == self.n_agents
+
+    @property
+    def dropped(self) -> int:
+        """Number of grid points dropped by the tie-break rule (0 for an exact fit)."""
+        return self.grid_count - self.n_agents
+
+    @property
+    def raw_points(self) -> np.ndarray:
+        """The slots in the polygon's own coordinates, shape (M, 2): ``points + offset``."""
+        return self.points + self.offset
+
+    def placed(self, scale: float = 1.0, rotation: float = 0.0, centroid=(0.0, 0.0)) -> np.ndarray:
+        """The formation ``c + s R(theta) z`` (DESIGN.md, "Shapes"), shape (M, 2).
+
+        Parameters
+        ----------
+        scale : float
+            Scaling ``s`` (dimensionless).
+        rotation : float
+            Counter-clockwise rotation ``theta`` in radians.
+        centroid : array_like, shape (2,)
+            Centroid ``c`` in world units.
+        """
+        c, s = math.cos(rotation), math.sin(rotation)
+        rot = np.array([[c, -s], [s, c]])
+        return np.asarray(centroid, dtype=float) + scale * self.points @ rot.T
+
+
+class _GridCounter:
+    """Counts (and lists) the points of a square grid inside a closed polygon, fast.
+
+    Grid points are ``anchor + h * (j + phase_x, k + phase_y)`` for integers j, k. Membership is
+    decided row by row (scanline): the row ``y_k`` crosses the boundary at sorted abscissae that
+    pair into inside intervals. A point further than an error margin from every crossing is
+    classified by the intervals alone; the few points within the margin, and every point of a row
+    that passes within rounding distance of a vertex, are classified by shapely's robust
+    ``intersects_xy`` (points on the boundary count as inside). The result equals shapely's
+    ``covers`` on every grid point, at the cost of O(rows + crossings) numpy work.
+    """
+
+    def __init__(self, vertices: np.ndarray, anchor: np.ndarray):
+        import shapely
+        from shapely.geometry import Polygon
+
+        self.polygon = Polygon(vertices)
+        shapely.prepare(self.polygon)
+        self._intersects_xy = shapely.intersects_xy
+        self.vertices = vertices
+        self.anchor = anchor
+        a = vertices
+        b = np.roll(vertices, -1, axis=0)
+        self.xmin, self.ymin = np.min(vertices, axis=0)
+        self.xmax, self.ymax = np.max(vertices, axis=0)
+        extent = max(self.xmax - self.xmin, self.ymax - self.ymin)
+        scale = max(float(np.max(np.abs(vertices))), float(np.max(np.abs(anchor))), extent)
+        self.base_tol = 1e-9 * extent
+        self.round_tol = 64.0 * _EPS * scale
+        self.row_tol = self.base_tol + self.round_tol
+        sloped = a[:, 1] != b[:, 1]  # horizontal edges lie on vertex rows only
+        a, b = a[sloped], b[sloped]
+        self.ex1, self.ey1 = a[:, 0], a[:, 1]
+        self.edx = b[:, 0] - a[:, 0]
+        self.edy = b[:, 1] - a[:, 1]
+        self.eylo = np.minimum(a[:, 1], b[:, 1])
+        self.eyhi = np.maximum(a[:, 1], b[:, 1])
+        self.emargin = self.base_tol + self.round_tol * (1.0 + np.abs(self.edx) / np.abs(self.edy))
+        self.vertex_y = np.unique(vertices[:, 1])
+
+    # grid coordinates: the single place where they are computed, so counts and points agree
+    def _x(self, j, h, phase):
+        return self.anchor[0] + h * (j + phase[0])
+
+    def _y(self, k, h, phase):
+        return self.anchor[1] + h * (k + phase[1])
+
+    def _index_range(self, lo, hi, origin, h, phase):
+        """Integer j with lo <= origin + h (j + phase) <= hi (up to rounding), as (first, last)."""
+        first = np.ceil((lo - origin) / h - phase)
+        last = np.floor((hi - origin) / h - phase)
+        return first.astype(np.int64), last.astype(np.int64)
+
+    def evaluate(self, h: float, phase, materialise: bool = False):
+        """Count the grid points in the polygon; with ``materialise`` also return them.
+
+        Returns ``count`` or ``(count, points)`` with points shape (count, 2) in raw polygon
+        coordinates, ordered by row then column.
+        """
+        px, py = phase
+        k0, k1 = self._index_range(
+            np.array(self.ymin - self.row_tol), np.array(self.ymax + self.row_tol),
+            self.anchor[1], h, py,
+        )
+        k0, k1 = int(k0), int(k1)
+        rows = np.arange(k0, k1 + 1, dtype=np.int64)
+        row_y = self._y(rows, h, phase)
+        # rows passing within rounding distance of a vertex: decided entirely by shapely
+        pos = np.searchsorted(self.vertex_y, row_y)
+        near = np.zeros(rows.size, dtype=bool)
+        for shift in (-1, 0):
+            idx = np.clip(pos + shift, 0, self.vertex_y.size - 1)
+            near |= np.abs(self.vertex_y[idx] - row_y) <= self.row_tol
+        # (edge, row) crossings on the other rows
+        e_first = np.ceil((self.eylo - self.anchor[1]) / h - py).astype(np.int64) - 1
+        e_last = np.floor((self.eyhi - self.anchor[1]) / h - py).astype(np.int64) + 1
+        e_first = np.maximum(e_first, k0)
+        e_last = np.minimum(e_last, k1)
+        n_rows_e = np.maximum(e_last - e_first + 1, 0)
+        total = int(n_rows_e.sum())
+        edge = np.repeat(np.arange(n_rows_e.size), n_rows_e)
+        starts = np.cumsum(n_rows_e) - n_rows_e
+        k = np.arange(total, dtype=np.int64) - np.repeat(starts - e_first, n_rows_e)
+        ridx = k - k0
+        y = row_y[ridx]
+        ok = (y > self.eylo[edge]) & (y < self.eyhi[edge]) & ~near[ridx]
+        edge, ridx, y = edge[ok], ridx[ok], y[ok]
+        x = self.ex1[edge] + (y - self.ey1[edge]) * (self.edx[edge] / self.edy[edge])
+        margin = self.emargin[edge]
+        # a simple ring crosses a line that avoids its vertices an even number of times
+        per_row = np.bincount(ridx, minlength=rows.size)
+        odd = (per_row % 2) == 1
+        if odd.any():
+            near |= odd
+            keep = ~odd[ridx]
+            ridx, x, margin = ridx[keep], x[keep], margin[keep]
+        order = np.lexsort((x, ridx))
+        ridx, x, margin = ridx[order], x[order], margin[order]
+        iv_row = ridx[0::2]
+        a, b = x[0::2], x[1::2]
+        ma, mb = margin[0::2], margin[1::2]
+        jlo, jhi = self._index_range(a + 2 * ma, b - 2 * mb, self.anchor[0], h, px)
+        wlo, whi = self._index_range(a - ma, b + mb, self.anchor[0], h, px)
+        certain = jhi >= jlo
+        # ambiguous candidates: the margins around each crossing, or a whole thin interval
+        left_lo = wlo
+        left_hi = np.where(certain, jlo - 1, whi)
+        right_lo = np.where(certain, jhi + 1, 1)
+        right_hi = np.where(certain, whi, 0)
+        near_rows = np.flatnonzero(near)
+        f0, f1 = self._index_range(
+            np.array(self.xmin - self.row_tol), np.array(self.xmax + self.row_tol),
+            self.anchor[0], h, px,
+        )
+        cand_row = np.concatenate([iv_row, iv_row, near_rows])
+        cand_lo = np.concatenate([left_lo, right_lo, np.full(near_rows.size, int(f0), dtype=np.int64)])
+        cand_hi = np.concatenate([left_hi, right_hi, np.full(near_rows.size, int(f1), dtype=np.int64)])
+        lengths = np.maximum(cand_hi - cand_lo + 1, 0)
+        amb_row = np.repeat(cand_row, lengths)
+        cstarts = np.cumsum(lengths) - lengths
+        amb_j = np.arange(int(lengths.sum()), dtype=np.int64) - np.repeat(cstarts - cand_lo, lengths)
+        c_row, c_lo, c_hi = iv_row[certain], jlo[certain], jhi[certain]
+        count_certain = int(np.sum(c_hi - c_lo + 1))
+        if amb_j.size:
+            jmin = min(int(amb_j.min()), int(c_lo.min()) if c_lo.size else 0)
+            jmax = max(int(amb_j.max()), int(c_hi.max()) if c_hi.size else 0)
+            span = jmax - jmin + 1
+            key = amb_row * span + (amb_j - jmin)
+            key = np.unique(key)
+            if c_row.size:
+                key_lo = c_row * span + (c_lo - jmin)
+                key_hi = c_row * span + (c_hi - jmin)
+                slot = np.searchsorted(key_lo, key, side="right") - 1
+                covered = (slot >= 0) & (key <= key_hi[np.maximum(slot, 0)])
+                key = key[~covered]
+            amb_row = key // span
+            amb_j = key % span + jmin
+            ax = self._x(amb_j, h, phase)
+            ay = row_y[amb_row]
+            inside = self._intersects_xy(self.polygon, ax, ay)
+            amb_row, amb_j = amb_row[inside], amb_j[inside]
+        count = count_certain + int(amb_j.size)
+        if not materialise:
+            return count
+        lengths = c_hi - c_lo + 1
+        cstarts = np.cumsum(lengths) - lengths
+        pts_row = np.concatenate([np.repeat(c_row, lengths), amb_row])
+        pts_j = np.concatenate(
+            [np.arange(count_certain, dtype=np.int64) - np.repeat(cstarts - c_lo, lengths), amb_j]
+        )
+        order = np.lexsort((pts_j, pts_row))
+        pts_row, pts_j = pts_row[order], pts_j[order]
+        points = np.column_stack([self._x(pts_j, h, phase), row_y[pts_row]])
+        return count, points
+
+
+def _anchor_point(vertices: np.ndarray) -> np.ndarray:
+    """Centroid of the polygon if it lies in it (closed), else shapely's representative point."""
+    import shapely
+    from shapely.geometry import Polygon
+
+    polygon = Polygon(vertices)
+    c = polygon.centroid
+    if shapely.intersects_xy(polygon, c.x, c.y):
+        return np.array([c.x, c.y])
+    r = polygon.representative_point()
+    return np.array([r.x, r.y])
+
+
+def _check_n_agents(n_agents) -> int:
+    if isinstance(n_agents, (bool, np.bool_)):
+        raise InputError(f"number of agents must be an integer >= 1, got {n_agents!r}")
+    try:
+        m = operator.index(n_agents)
+    except TypeError:
+        raise InputError(f"number of agents must be an integer >= 1, got {n_agents!r}") from None
+    if m < 1:
+        raise InputError(f"number of agents must be >= 1, got {m}")
+    return m
+
+
+def fill_polygon(
+    vertices,
+    n_agents: int,
+    *,
+    max_bisections: int = 40,
+    max_evaluations: int = MAX_EVALUATIONS,
+    phases: tuple[tuple[float, float], ...] = GRID_PHASES,
+) -> FormationFill:
+    """Place exactly ``n_agents`` slots on a uniform square grid inside a polygon (the paper's fill).
+
+    The paper's construction: a square grid of density ``rho = M / area`` (spacing
+    ``h0 = sqrt(area / M)``) over the bounding box, keeping the grid points in the polygon. The
+    count ``N(h)`` of grid points inside is a step function of the spacing, so this function
+    searches the spacing until ``N(h) == M`` exactly.
+
+    Algorithm (deterministic for given input):
+
+    * Grid: ``anchor + h * (j + phase)`` for integer pairs j; the anchor is the polygon's centroid
+      if it lies in the closed polygon, otherwise shapely's ``representative_point`` (inside).
+      With phase (0, 0) a grid point sits on the anchor, so ``N(h) = 1`` for large h and M = 1 always
+      has an exact fit.
+    * Inside means the *closed* polygon: a grid point exactly on an edge or vertex counts as inside
+      (shapely ``covers``/``intersects_xy``; :class:`_GridCounter` reproduces it exactly).
+    * For each phase of :data:`GRID_PHASES` in order (while fewer than ``max_evaluations`` counts
+      have been made): bracket ``[lo, hi]`` around ``h0`` with
+      ``N(lo) >= M > N(hi)`` (grow/shrink by 1.25), then bisect (at most ``max_bisections`` steps,
+      until ``hi / lo - 1 < 1e-10``). The first spacing met with ``N(h) == M`` is returned.
+      Bisection always finds such a spacing when the count changes by one point at a time near the
+      jump it converges to; symmetric shapes and axis-aligned edges make several points cross the
+      boundary together, which is why further phases are tried.
+    * Tie-break when no phase gives an exact fit: among all evaluated (spacing, phase) pairs take
+      the one with the smallest count ``N > M`` (ties: spacing closest to ``h0`` in ratio, then
+      the earlier phase), and drop the ``N - M`` grid points closest to the polygon boundary (ties:
+      the earlier point in row-major order, rows from bottom to top, left to right). These are the
+      points that leave first when the grid grows. The result reports ``grid_count = N``.
+
+    Finally the kept raw points are centred: ``offset = mean(raw)``, ``points = raw - offset``.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 2)
+        Polygon vertices, any orientation, any units (validated by :func:`validate_polygon`).
+    n_agents : int
+        Number of agents M >= 1.
+    max_bisections : int, optional
+        Bisection steps per phase.
+    max_evaluations : int, optional
+        Total grid counts allowed over all phases; when used up, the remaining phases are skipped
+        and the tie-break rule applies (bounds the time for shapes such as axis-aligned rectangles,
+        whose count jumps by whole rows and columns for every phase).
+    phases : sequence of (float, float), optional
+        Grid phases (fractions of the spacing) to try in order.
+
+    Returns
+    -------
+    FormationFill
+        ``points`` (M, 2) centred, ``spacing``, ``offset``, ``grid_count``, ``phase``, ...
+
+    Raises
+    ------
+    PolygonError
+        (a subclass) if the polygon is invalid.
+    InputError
+        If ``n_agents`` is not an integer >= 1.
+    SolverError
+        If no spacing ``>= MIN_RELATIVE_SPACING * extent`` puts at least M grid points in the
+        polygon (a polygon thinner than about a millionth of its length, or M far beyond 10^8).
+
+    Notes
+    -----
+    Cost: each count is O(rows + boundary crossings) numpy work plus one shapely call on the few
+    grid points within rounding distance of the boundary, so M = 100 000 fills in well under a
+    second (see ``benchmarks/bench_formation.py``). Thin and concave polygons are handled the same
+    way; when the polygon is thinner than the spacing the fill may be a single row of points and the
+    spacing can differ much from ``h0``.
+
+    Examples
+    --------
+    >>> fill = fill_polygon([(0, 0), (10, 0), (5, 8)], 50)
+    >>> fill.points.shape, round(fill.spacing, 2)
+    ((50, 2), 0.9)
+    """
+    v = validate_polygon(vertices)
+    m = _check_n_agents(n_agents)
+    area = abs(polygon_area(v))
+    anchor = _anchor_point(v)
+    counter = _GridCounter(v, anchor)
+    h0 = math.sqrt(area / m)
+    extent = float(np.max(np.ptp(v, axis=0)))
+    h_min = extent * MIN_RELATIVE_SPACING
+    evaluations = 0
+    best: tuple | None = None  # (count, |log(h/h0)|, phase index, h)
+    found: tuple[float, int] | None = None
+
+    def count_at(h: float, p: int) -> int:
+        nonlocal evaluations, best
+        evaluations += 1
+        n = counter.evaluate(h, phases[p])
+        if n > m:
+            record = (n, abs(math.log(h / h0)), p, h)
+            if best is None or record[:3] < best[:3]:
+                best = record
+        return n
+
+    grow = 1.25
+    h_max = 1e3 * (extent + h0)  # beyond this only the anchor (phase 0) can be inside
+
+    def search_phase(p: int) -> float | None:
+        """Bracket N(lo) >= M > N(hi) around h0 and bisect; return an exact spacing or None."""
+        n = count_at(h0, p)
+        if n == m:
+            return h0
+        h = h0
+        if n > m:
+            lo = h0
+            while True:
+                h *= grow
+                if h > h_max:
+                    return None
+                n = count_at(h, p)
+                if n == m:
+                    return h
+                if n < m:
+                    hi = h
+                    break
+                lo = h
+        else:
+            hi = h0
+            while True:
+                h /= grow
+                if h < h_min:
+                    return None
+                n = count_at(h, p)
+                if n == m:
+                    return h
+                if n > m:
+                    lo = h
+                    break
+                hi = h
+        for _ in range(max_bisections):
+            if hi / lo - 1.0 < 1e-10 or evaluations >= max_evaluations:
+                break
+            mid = 0.5 * (lo + hi)
+            n = count_at(mid, p)
+            if n == m:
+                return mid
+            if n > m:
+                lo = mid
+            else:
+                hi = mid
+        return None
+
+    for p in range(len(phases)):
+        if evaluations >= max_evaluations:
+            break
+        h_exact = search_phase(p)
+        if h_exact is not None:
+            found = (h_exact, p)
+            break
+
+    if found is not None:
+        h, p = found
+        grid_count, raw = counter.evaluate(h, phases[p], materialise=True)
+    else:
+        if best is None:
+            raise SolverError(
+                f"could not place {m} agents in the polygon: no grid spacing >= {h_min:.3g} "
+                "fits that many points"
+            )
+        grid_count, _, p, h = best
+        grid_count, raw = counter.evaluate(h, phases[p], materialise=True)
+        raw = _drop_nearest_boundary(raw, v, grid_count - m)
+    offset = raw.mean(axis=0)
+    points = raw - offset
+    # second pass removes the rounding left by the first (sum of points to ~M eps |points|)
+    correction = points.mean(axis=0)
+    points = points - correction
+    offset = offset + correction
+    return FormationFill(
+        points=points,
+        spacing=float(h),
+        offset=offset,
+        n_agents=m,
+        vertices=v,
+        area=area,
+        grid_count=int(grid_count),
+        phase=np.array(phases[p], dtype=float),
+        anchor=anchor,
+        evaluations=evaluations,
+    )
+
+
+def _drop_nearest_boundary(raw: np.ndarray, vertices: np.ndarray, n_drop: int) -> np.ndarray:
+    """Remove the ``n_drop`` points closest to the polygon boundary (ties: earlier index first)."""
+    import shapely
+    from shapely.geometry import LinearRing
+
+    ring = LinearRing(vertices)
+    shapely.prepare(ring)
+    distance = shapely.distance(ring, shapely.points(raw))
+    order = np.lexsort((np.arange(len(raw)), distance))
+    keep = np.ones(len(raw), dtype=bool)
+    keep[order[:n_drop]] = False
+    return raw[keep]
