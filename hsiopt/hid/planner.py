@@ -1,0 +1,678 @@
+"""The switching planner (Problem 3): HID trajectory, intermediate formations and operating modes.
+
+Given the current and desired intentions (polygon, scale, rotation, centroid), the planner returns
+the intermediate goals ``V^s = {v^s(l) = (z(l), s(l), theta(l), c(l), mu(l))}``, ``l = 1..N``:
+
+1. **Shapes.** The two polygons are put in correspondence (``hsiopt.hid.shapes``: CCW, centred,
+   perimeter vertices added to the one with fewer, least-displacement cyclic shift).
+2. **HID.** The finite-horizon LQR of ``hsiopt.hid.dynamics`` gives ``h(0..N)``. Every S(l) must be a
+   simple polygon; if the best correspondence makes one self-intersect, the next-best shift is
+   tried, and :class:`~hsiopt.errors.PolygonError` is raised if none keeps the path simple.
+3. **Formations.** Each S(l) is filled with M agents (``hsiopt.hid.formation.fill_polygon``) and the
+   slots are assigned to agents by minimum total travel in the world frame,
+   ``min_sigma sum_i ||p_i(l-1) - p_sigma(i)(l)||`` with ``p(l) = c(l) + s(l) R(theta(l)) z(l)``
+   (``scipy.optimize.linear_sum_assignment``), so ``z(l)[i]`` is agent i's slot at every step.
+4. **Operating costs.** For every step and mode (radius nu), ``J_nu(l) = J_CON + J_COM`` of the nu-disk
+   graph on ``s(l) z(l) R(theta(l))`` (``hsiopt.graphs.costs``); a disconnected graph makes the mode
+   infeasible at that step (cost ``+inf``, reported as JSON ``null``).
+5. **Modes.**
+
+   - ``"sequential"`` (the paper): the HID trajectory is fixed first, then the DSLQR engine
+     (``hsiopt.dslqr``) solves the augmented problem on ``[h^e; 1]`` with
+     ``Qbar_nu(k) = blkdiag(Q, Jtilde_nu(k + 1))`` for DSLQR step ``k = 0..N-1`` (the mode chosen at
+     step k is the radius used to reach goal ``l = k + 1``). ``Jtilde`` is the operating cost shifted
+     per step so the cheapest feasible mode costs 0 (this keeps ``Qbar`` PSD and well scaled and does
+     not change the argmin); an infeasible mode gets a finite penalty larger than every feasible
+     shifted cost, never ``inf`` or ``NaN``. The chosen modes are checked to be feasible.
+   - ``"joint"`` (beyond the paper): the mode sequence may change the *scale* trajectory. Rotation
+     and translation do not change pairwise distances, so the operating cost at step l depends on
+     the scale and the shape; the joint planner keeps the shape path S(l) (hence z(l)), theta(l) and
+     c(l) of the HID and re-optimises the scale path ``s(1..N)`` together with the modes, minimising
+     ``J_HID + sum_l min_nu J_nu(l, s(l))`` exactly on a scale grid by dynamic programming (the
+     grid contains the sequential plan's scales, so the joint cost is never above the sequential
+     one), then polishes the scales with one CasADi QP inside the cells where the chosen graphs do not
+     change (``J_nu(l, s)`` is piecewise constant in s: an edge (i, j) exists iff ``s d_ij <= nu``).
+     It needs the scale coordinate decoupled from the others in A, B, Q, R, Q_f (true for the
+     paper's scalar weights).
+
+The total cost reported is ``J = J_HID + sum_{l=1}^{N} J_{mu(l)}(l)``, the same formula for both
+planners, so they can be compared directly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hsiopt.errors import DisconnectedGraphError, InputError, PolygonError, ProblemError, SolverError
+from hsiopt.hid.dynamics import HIDState, HIDTrajectory, hid_trajectory, weight_matrix
+from hsiopt.hid.shapes import PolygonMatch, candidate_matches, first_invalid_polygon
+
+__all__ = [
+    "PlanStep",
+    "Plan",
+    "rotation_matrix",
+    "operating_costs",
+    "assign_slots",
+    "intermediate_formations",
+    "select_modes",
+    "plan_formation",
+    "plan_joint_scale",
+]
+
+
+def rotation_matrix(theta: float) -> np.ndarray:
+    """Counter-clockwise rotation R(theta), shape (2, 2); theta in radians."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+@dataclass(frozen=True)
+class PlanStep:
+    """One intermediate goal v^s(l) of a plan.
+
+    Attributes
+    ----------
+    l : int
+        Step index, 0 (the current intention) .. N.
+    state : HIDState
+        Polygon S(l) (centred, drawn units), scale s(l), rotation theta(l) (rad), centroid c(l).
+    formation : ndarray, shape (M, 2)
+        Agent slots z(l), centred (sum zero), in the units of S; row i is agent i's slot.
+    mode : int
+        0-based index of the radius used to reach this goal (for l = 0: the cheapest feasible
+        mode of the current formation, i.e. the mode the swarm is assumed to start in).
+    mode_costs : ndarray, shape (m,)
+        J_CON + J_COM of every mode on this formation; ``inf`` where the graph is disconnected.
+    """
+
+    l: int
+    state: HIDState
+    formation: np.ndarray
+    mode: int
+    mode_costs: np.ndarray
+
+    @property
+    def positions(self) -> np.ndarray:
+        """World positions of the agents at this goal, ``c + s R(theta) z``, shape (M, 2)."""
+        return self.state.centroid + self.state.scale * self.formation @ rotation_matrix(
+            self.state.theta
+        ).T
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A plan V^s with its costs.
+
+    Attributes
+    ----------
+    steps : list of PlanStep, length N + 1
+        l = 0..N.
+    radii : ndarray, shape (m,)
+        Communication radius of every mode.
+    kappa : tuple of float
+        (kappa1, kappa2, kappa3).
+    planner : str
+        ``"sequential"`` or ``"joint"``.
+    hid_cost : float
+        J_HID of the (possibly re-optimised) HID trajectory.
+    operating_cost : float
+        ``sum_{l=1}^{N} J_{mu(l)}(l)``.
+    match : PolygonMatch
+        The vertex correspondence used.
+    hid : HIDTrajectory
+        The sequential HID trajectory (before any joint re-optimisation of the scale).
+    details : dict
+        Solver details (DSLQR value and method, joint DP grid size, ...).
+    """
+
+    steps: list[PlanStep]
+    radii: np.ndarray
+    kappa: tuple[float, float, float]
+    planner: str
+    hid_cost: float
+    operating_cost: float
+    match: PolygonMatch
+    hid: HIDTrajectory
+    details: dict = field(default_factory=dict)
+
+    @property
+    def horizon(self) -> int:
+        """N."""
+        return len(self.steps) - 1
+
+    @property
+    def modes(self) -> np.ndarray:
+        """Mode mu(l) for l = 1..N, 0-based, shape (N,)."""
+        return np.array([step.mode for step in self.steps[1:]], dtype=int)
+
+    @property
+    def cost(self) -> float:
+        """Total cost ``J_HID + sum_l J_mu(l)(l)``."""
+        return self.hid_cost + self.operating_cost
+
+    @property
+    def mode_costs(self) -> np.ndarray:
+        """Per-step, per-mode operating costs, shape (N + 1, m); ``inf`` = infeasible."""
+        return np.array([step.mode_costs for step in self.steps])
+
+    def switch_steps(self) -> list[tuple[int, int, int]]:
+        """Mode changes as ``(l, from_mode, to_mode)`` (0-based modes), including a change at l = 1."""
+        out = []
+        for before, after in zip(self.steps[:-1], self.steps[1:]):
+            if after.mode != before.mode:
+                out.append((after.l, before.mode, after.mode))
+        return out
+
+    def to_dict(self) -> dict:
+        """The JSON form printed by ``hsiopt plan --json``."""
+        steps = []
+        for step in self.steps:
+            steps.append({
+                "l": step.l,
+                "scale": step.state.scale,
+                "theta_deg": float(np.degrees(step.state.theta)),
+                "centroid": step.state.centroid.tolist(),
+                "vertices": step.state.vertices.tolist(),
+                "mode": int(step.mode),
+                "mode_costs": [float(c) if np.isfinite(c) else None for c in step.mode_costs],
+            })
+        return {
+            "planner": self.planner,
+            "radii": self.radii.tolist(),
+            "steps": steps,
+            "modes": self.modes.tolist(),
+            "switches": [list(s) for s in self.switch_steps()],
+            "cost": self.cost,
+            "hid_cost": self.hid_cost,
+            "operating_cost": self.operating_cost,
+        }
+
+
+# --------------------------------------------------------------------------- operating costs
+def operating_costs(positions, radii, kappa) -> np.ndarray:
+    """J_CON + J_COM of the nu-disk graph on ``positions`` for every radius.
+
+    Parameters
+    ----------
+    positions : array_like, shape (M, 2)
+        Agent positions (world units; only pairwise distances matter).
+    radii : array_like, shape (m,)
+        Communication radii nu, same units.
+    kappa : sequence of 3 floats
+        (kappa1, kappa2, kappa3) of eq. (Connectivity cost) and (Communication cost).
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        Costs; ``inf`` where the graph is disconnected (the mode is infeasible).
+    """
+    from hsiopt.graphs.costs import communication_cost, connectivity_cost
+    from hsiopt.graphs.disk import disk_graph
+
+    k1, k2, k3 = (float(k) for k in kappa)
+    out = np.empty(len(radii))
+    for i, nu in enumerate(radii):
+        graph = disk_graph(positions, float(nu))
+        if not graph.is_connected:
+            out[i] = np.inf
+            continue
+        value = connectivity_cost(graph, k1, k2) + communication_cost(graph, k3)
+        out[i] = value if np.isfinite(value) else np.inf
+    return out
+
+
+# --------------------------------------------------------------------------- formations
+def assign_slots(previous, slots, metric: str = "distance") -> np.ndarray:
+    """Assign agents to new slots by minimum total travel.
+
+    Parameters
+    ----------
+    previous : array_like, shape (M, 2)
+        Agent positions now (row i = agent i).
+    slots : array_like, shape (M, 2)
+        Target slot positions (same frame).
+    metric : {"distance", "squared"}
+        Minimise the sum of Euclidean distances (total travel) or of squared distances.
+
+    Returns
+    -------
+    ndarray of int, shape (M,)
+        ``order`` such that agent i goes to ``slots[order[i]]``.
+    """
+    from scipy.optimize import linear_sum_assignment
+    from scipy.spatial.distance import cdist
+
+    previous = np.asarray(previous, dtype=float)
+    slots = np.asarray(slots, dtype=float)
+    if previous.shape != slots.shape:
+        raise InputError(f"cannot assign {previous.shape[0]} agents to {slots.shape[0]} slots")
+    if metric == "distance":
+        cost = cdist(previous, slots)
+    elif metric == "squared":
+        cost = cdist(previous, slots, "sqeuclidean")
+    else:
+        raise InputError(f"unknown assignment metric {metric!r} (use 'distance' or 'squared')")
+    rows, cols = linear_sum_assignment(cost)
+    order = np.empty(previous.shape[0], dtype=int)
+    order[rows] = cols
+    return order
+
+
+def intermediate_formations(states, n_agents: int, metric: str = "distance") -> list[np.ndarray]:
+    """Fill every S(l) with M agents and chain the slot assignments by minimum travel.
+
+    Parameters
+    ----------
+    states : sequence of HIDState
+        h(0..N).
+    n_agents : int
+        M.
+    metric : {"distance", "squared"}
+        See :func:`assign_slots`.
+
+    Returns
+    -------
+    list of ndarray, shape (M, 2) each
+        z(0..N), centred; row i of z(l) is agent i's slot at step l.
+    """
+    from hsiopt.hid.formation import fill_polygon
+
+    formations = []
+    previous_world = None
+    for state in states:
+        z = np.asarray(fill_polygon(state.vertices, n_agents).points, dtype=float)
+        z = z - z.mean(axis=0)
+        world = state.centroid + state.scale * z @ rotation_matrix(state.theta).T
+        if previous_world is not None:
+            order = assign_slots(previous_world, world, metric)
+            z, world = z[order], world[order]
+        formations.append(z)
+        previous_world = world
+    return formations
+
+
+# --------------------------------------------------------------------------- mode selection
+def _dslqr_solve(problem, method: str):
+    from hsiopt.dslqr.solve import solve
+
+    return solve(problem, method=method)
+
+
+def select_modes(hid: HIDTrajectory, costs, A=None, B=None, Q=1.0, R=100.0, Qf=1500.0,
+                 method: str = "exact") -> tuple[np.ndarray, dict]:
+    """The paper's sequential mode selection by the DSLQR engine on ``[h^e; 1]``.
+
+    Parameters
+    ----------
+    hid : HIDTrajectory
+        The fixed HID trajectory (N steps).
+    costs : array_like, shape (N, m)
+        ``costs[k, i]`` = operating cost of mode i for goal l = k + 1; ``inf`` = infeasible.
+    A, B, Q, R, Qf
+        The HID matrices (as given to :func:`hsiopt.hid.dynamics.hid_trajectory`).
+    method : str
+        DSLQR method (``"exact"``, ``"brute"``, ``"pruned"``, ``"miqp"``).
+
+    Returns
+    -------
+    modes : ndarray of int, shape (N,)
+        mu(1..N), 0-based.
+    details : dict
+        ``dslqr_value``, ``dslqr_method``, ``penalty``, ``state_mismatch`` (max deviation of the
+        DSLQR state trajectory from the HID's, a consistency check).
+
+    Raises
+    ------
+    DisconnectedGraphError
+        At some step no radius gives a connected graph.
+    SolverError
+        The DSLQR engine returned an infeasible mode.
+    """
+    from hsiopt.dslqr.problem import Mode, SwitchedLQRProblem
+
+    costs = np.asarray(costs, dtype=float)
+    N, m = costs.shape
+    if N != hid.horizon:
+        raise ProblemError(f"costs have {N} steps, the HID trajectory {hid.horizon}")
+    if np.any(np.isnan(costs)):
+        raise ProblemError("operating costs contain NaN")
+    feasible = np.isfinite(costs)
+    for k in range(N):
+        if not feasible[k].any():
+            raise DisconnectedGraphError(
+                f"no communication radius connects the formation at step l = {k + 1} "
+                "(Assumption 1); add a larger radius"
+            )
+    best = np.where(feasible, costs, np.inf).min(axis=1, keepdims=True)
+    shifted = np.where(feasible, costs - best, 0.0)
+    penalty = max(1.0, 10.0 * float(shifted.max()))
+    shifted = np.where(feasible, shifted, penalty)
+
+    x0 = hid.lqr.states[0]
+    n = x0.shape[0]
+    A_h = np.eye(n) if A is None else weight_matrix_like(A, n, "A")
+    B_h = np.eye(n) if B is None else weight_matrix_like(B, n, "B")
+    Q_h = weight_matrix(Q, n, "Q")
+    R_h = weight_matrix(R, n, "R", definite=True)
+    Qf_h = weight_matrix(Qf, n, "Qf")
+    A_bar = np.zeros((n + 1, n + 1))
+    A_bar[:n, :n] = A_h
+    A_bar[n, n] = 1.0
+    B_bar = np.vstack([B_h, np.zeros((1, B_h.shape[1]))])
+    Qf_bar = np.zeros((n + 1, n + 1))
+    Qf_bar[:n, :n] = Qf_h
+    modes = []
+    for i in range(m):
+        Q_steps = np.zeros((N, n + 1, n + 1))
+        Q_steps[:, :n, :n] = Q_h
+        Q_steps[:, n, n] = shifted[:, i]
+        modes.append(Mode(A=A_bar, B=B_bar, Q=Q_steps, R=R_h))
+    problem = SwitchedLQRProblem(modes, Qf_bar, N, np.append(x0, 1.0))
+    solution = _dslqr_solve(problem, method)
+    chosen = np.asarray(solution.modes, dtype=int).ravel()
+    if chosen.shape != (N,) or np.any(~feasible[np.arange(N), chosen]):
+        raise SolverError(f"the DSLQR engine chose an infeasible mode sequence {chosen.tolist()}")
+    states = np.asarray(solution.states, dtype=float)
+    mismatch = float(np.max(np.abs(states[:, :n] - hid.lqr.states))) if states.shape == (
+        N + 1, n + 1) else float("nan")
+    details = {
+        "dslqr_method": method,
+        "dslqr_value": float(solution.value),
+        "penalty": penalty,
+        "state_mismatch": mismatch,
+    }
+    return chosen, details
+
+
+def weight_matrix_like(matrix, n: int, name: str) -> np.ndarray:
+    """A system matrix given as scalar, diagonal or full (n, n) array."""
+    array = np.asarray(matrix, dtype=float)
+    if array.ndim == 0:
+        return float(array) * np.eye(n)
+    if array.ndim == 1 and array.shape[0] == n:
+        return np.diag(array)
+    if array.shape != (n, n):
+        raise ProblemError(f"{name} must be {n}x{n}, got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ProblemError(f"{name} contains NaN or infinite values")
+    return array
+
+
+# --------------------------------------------------------------------------- the planner
+def _hid_with_valid_shapes(current: HIDState, desired: HIDState, horizon, Q, R, Qf, A, B,
+                           hid_method):
+    failures = []
+    for match in candidate_matches(current.vertices, desired.vertices):
+        start = HIDState(match.source, current.scale, current.theta, current.centroid)
+        goal = HIDState(match.target, desired.scale, desired.theta, desired.centroid)
+        hid = hid_trajectory(start, goal, horizon, Q=Q, R=R, Qf=Qf, A=A, B=B, method=hid_method)
+        bad = first_invalid_polygon([h.vertices for h in hid.states])
+        if bad is None:
+            return match, hid, failures
+        failures.append((match.shift, bad))
+    shift, (index, reason) = failures[0]
+    raise PolygonError(
+        f"every vertex correspondence makes an intermediate HID shape invalid "
+        f"(best shift {shift}: S({index}) {reason}); draw shapes that are closer, or change Q/R"
+    )
+
+
+def plan_formation(
+    current: HIDState,
+    desired: HIDState,
+    n_agents: int,
+    horizon: int,
+    radii,
+    kappa=(1e6, 0.05, 2e4),
+    Q=1.0,
+    R=100.0,
+    Qf=1500.0,
+    A=None,
+    B=None,
+    planner: str = "sequential",
+    hid_method: str = "riccati",
+    dslqr_method: str = "exact",
+    assignment: str = "distance",
+    scale_grid: int = 160,
+) -> Plan:
+    """Plan the intermediate goals V^s from the current to the desired intention.
+
+    Parameters
+    ----------
+    current, desired : HIDState
+        Intentions; vertices in drawn units, any orientation and vertex count, theta in radians.
+    n_agents : int
+        M.
+    horizon : int
+        N.
+    radii : array_like, shape (m,)
+        Communication radius of each mode (world units).
+    kappa : sequence of 3 floats
+        (kappa1, kappa2, kappa3).
+    Q, R, Qf, A, B
+        HID weights and matrices (scalars mean multiples of I).
+    planner : {"sequential", "joint"}
+        See the module docstring.
+    hid_method : {"riccati", "casadi"}
+        HID solver.
+    dslqr_method : str
+        Method of the DSLQR engine for the sequential mode selection.
+    assignment : {"distance", "squared"}
+        Slot assignment metric.
+    scale_grid : int
+        Number of uniform scale grid points per step of the joint planner's DP.
+
+    Returns
+    -------
+    Plan
+    """
+    if planner not in ("sequential", "joint"):
+        raise InputError(f"unknown planner {planner!r} (use 'sequential' or 'joint')")
+    if isinstance(n_agents, bool) or int(n_agents) != n_agents or n_agents < 2:
+        raise InputError(f"agents must be an integer >= 2, got {n_agents!r}")
+    radii = np.asarray(radii, dtype=float).ravel()
+    if radii.size < 1 or not np.all(np.isfinite(radii)) or np.any(radii <= 0):
+        raise InputError("radii must be a non-empty list of finite positive numbers")
+    kappa = tuple(float(k) for k in kappa)
+    if len(kappa) != 3 or not all(np.isfinite(kappa)) or any(k <= 0 for k in kappa):
+        raise InputError("kappa must be three finite positive numbers [k1, k2, k3]")
+
+    match, hid, _ = _hid_with_valid_shapes(current, desired, horizon, Q, R, Qf, A, B, hid_method)
+    formations = intermediate_formations(hid.states, int(n_agents), assignment)
+    costs = np.array([
+        operating_costs(z * state.scale, radii, kappa) for state, z in zip(hid.states, formations)
+    ])
+    modes, details = select_modes(hid, costs[1:], A=A, B=B, Q=Q, R=R, Qf=Qf, method=dslqr_method)
+    details["sequential_modes"] = modes.tolist()
+    details["sequential_cost"] = hid.value + float(np.sum(costs[np.arange(1, len(costs)), modes]))
+    states = list(hid.states)
+    hid_cost = hid.value
+    if planner == "joint":
+        joint = plan_joint_scale(hid, formations, radii, kappa, A=A, B=B, Q=Q, R=R, Qf=Qf,
+                                 grid=scale_grid)
+        states = [HIDState(h.vertices, s, h.theta, h.centroid) for h, s in zip(hid.states,
+                                                                                 joint["scales"])]
+        costs = np.array([
+            operating_costs(z * state.scale, radii, kappa) for state, z in zip(states, formations)
+        ])
+        modes = _cheapest(costs[1:])
+        hid_cost = hid.value - joint["sequential_scale_hid_cost"] + joint["scale_hid_cost"]
+        details.update({k: v for k, v in joint.items() if k != "scales"})
+    operating = float(np.sum(costs[np.arange(1, len(states)), modes]))
+    if not np.isfinite(operating):
+        raise SolverError("the plan uses an infeasible mode")
+    start_costs = costs[0]
+    start_mode = int(np.argmin(start_costs)) if np.isfinite(start_costs).any() else int(modes[0])
+    steps = [PlanStep(0, states[0], formations[0], start_mode, costs[0])]
+    for l in range(1, len(states)):
+        steps.append(PlanStep(l, states[l], formations[l], int(modes[l - 1]), costs[l]))
+    return Plan(steps=steps, radii=radii, kappa=kappa, planner=planner, hid_cost=float(hid_cost),
+                operating_cost=operating, match=match, hid=hid, details=details)
+
+
+def _cheapest(costs) -> np.ndarray:
+    costs = np.asarray(costs, dtype=float)
+    for k in range(costs.shape[0]):
+        if not np.isfinite(costs[k]).any():
+            raise DisconnectedGraphError(
+                f"no communication radius connects the formation at step l = {k + 1} (Assumption 1)"
+            )
+    return np.argmin(np.where(np.isfinite(costs), costs, np.inf), axis=1).astype(int)
+
+
+# --------------------------------------------------------------------------- joint planner
+def _scale_coefficients(n, index, A, B, Q, R, Qf):
+    mats = {}
+    for name, value, kind in (("A", A, "system"), ("B", B, "system"), ("Q", Q, "weight"),
+                              ("R", R, "weight"), ("Qf", Qf, "weight")):
+        if value is None:
+            mat = np.eye(n)
+        elif kind == "system":
+            mat = weight_matrix_like(value, n, name)
+        else:
+            mat = weight_matrix(value, n, name, definite=(name == "R"))
+        off = np.delete(mat[index], index), np.delete(mat[:, index], index)
+        if np.any(off[0] != 0) or np.any(off[1] != 0):
+            raise ProblemError(
+                f"the joint planner needs the scale decoupled from the other HID coordinates, "
+                f"but {name} couples it"
+            )
+        mats[name] = float(mat[index, index])
+    if mats["B"] == 0:
+        raise ProblemError("the joint planner needs B to act on the scale (B[s, s] != 0)")
+    return mats
+
+
+def plan_joint_scale(hid: HIDTrajectory, formations, radii, kappa, A=None, B=None, Q=1.0, R=100.0,
+                     Qf=1500.0, grid: int = 160, polish: bool = True) -> dict:
+    """Re-optimise the scale path jointly with the modes (dynamic programming on a scale grid).
+
+    Model: the shape path S(l) (so z(l)), theta(l) and c(l) stay as in ``hid``; the scale error
+    ``e(l) = s(l) - s^d`` follows ``e(l+1) = a e(l) + b u(l)`` with the scale entries of A, B and
+    costs ``q e^2 + r u^2`` (``q_f e(N)^2`` at the end), plus ``C_l(s) = min_nu J_nu(l, s)`` for
+    l = 1..N, where ``J_nu(l, s)`` is the operating cost on ``s z(l)``. The DP is exact on a grid
+    per step made of ``grid`` uniform points between the smallest and largest scale of the HID
+    path, the HID's own s(l), and s^d. A CasADi QP then moves each s(l) inside its cell (the scale
+    interval on which the chosen graph has the same edges), which can only lower the cost.
+
+    Returns
+    -------
+    dict
+        ``scales`` (N + 1,), ``scale_hid_cost``, ``sequential_scale_hid_cost``, ``dp_value``,
+        ``grid_points``, ``polished`` (bool).
+    """
+    from scipy.spatial.distance import pdist
+
+    N = hid.horizon
+    V = hid.states[0].n_vertices
+    n = 2 * V + 4
+    index = 2 * V
+    c = _scale_coefficients(n, index, A, B, Q, R, Qf)
+    a, b, q, r, qf = c["A"], c["B"], c["Q"], c["R"], c["Qf"]
+    target = hid.desired.scale
+    seq_scales = np.array([h.scale for h in hid.states])
+    lo, hi = float(seq_scales.min()), float(seq_scales.max())
+    lo, hi = min(lo, target), max(hi, target)
+    if hi - lo < 1e-12:
+        hi = lo + 1.0
+    grids = [np.array([seq_scales[0]])]
+    for l in range(1, N + 1):
+        points = np.concatenate([np.linspace(lo, hi, grid), [seq_scales[l], target]])
+        points = np.unique(points[points > 0])
+        grids.append(points)
+    stage = [np.zeros(1)]
+    for l in range(1, N + 1):
+        values = np.array([operating_costs(formations[l] * s, radii, kappa).min()
+                           for s in grids[l]])
+        stage.append(values)
+
+    def scale_cost(e):
+        return q * e * e
+
+    # backward DP: value[l][j] = best cost-to-go from grid point j at step l (incl. stage l costs)
+    value = [None] * (N + 1)
+    choice = [None] * (N + 1)
+    eN = grids[N] - target
+    value[N] = qf * eN * eN + stage[N]
+    for l in range(N - 1, -1, -1):
+        e_now = grids[l] - target
+        e_next = grids[l + 1] - target
+        u = (e_next[None, :] - a * e_now[:, None]) / b
+        total = r * u * u + value[l + 1][None, :]
+        j = np.argmin(total, axis=1)
+        choice[l] = j
+        value[l] = scale_cost(e_now) + stage[l] + total[np.arange(len(e_now)), j]
+    path_index = [0]
+    for l in range(N):
+        path_index.append(int(choice[l][path_index[-1]]))
+    scales = np.array([grids[l][path_index[l]] for l in range(N + 1)])
+    dp_value = float(value[0][0])
+
+    def hid_scale_cost(path):
+        e = path - target
+        u = (e[1:] - a * e[:-1]) / b
+        return float(q * np.sum(e[:-1] ** 2) + r * np.sum(u ** 2) + qf * e[-1] ** 2)
+
+    polished = False
+    if polish:
+        bounds = []
+        for l in range(1, N + 1):
+            s = scales[l]
+            costs_here = operating_costs(formations[l] * s, radii, kappa)
+            mode = int(np.argmin(costs_here))
+            t = np.asarray(radii[mode]) / pdist(formations[l])
+            below = t[t < s * (1 - 1e-12)]
+            above = t[t >= s * (1 - 1e-12)]
+            lower = float(below.max()) * (1 + 1e-9) if below.size else 1e-9
+            upper = float(above.min()) * (1 - 1e-9) if above.size else np.inf
+            bounds.append((min(lower, s), max(upper, s)))
+        try:
+            candidate = _polish_scales(scales[0], target, bounds, a, b, q, r, qf)
+        except SolverError:
+            candidate = None
+        if candidate is not None:
+            new_stage = sum(operating_costs(formations[l] * candidate[l], radii, kappa).min()
+                            for l in range(1, N + 1))
+            old_stage = sum(stage[l][path_index[l]] for l in range(1, N + 1))
+            if hid_scale_cost(candidate) + new_stage <= hid_scale_cost(scales) + old_stage:
+                scales = candidate
+                polished = True
+    return {
+        "scales": scales,
+        "scale_hid_cost": hid_scale_cost(scales),
+        "sequential_scale_hid_cost": hid_scale_cost(seq_scales),
+        "dp_value": dp_value,
+        "grid_points": int(sum(len(g) for g in grids)),
+        "polished": polished,
+    }
+
+
+def _polish_scales(s0, target, bounds, a, b, q, r, qf) -> np.ndarray:
+    """Box-constrained scale QP (CasADi conic) with the operating cost fixed per cell."""
+    import casadi as ca
+
+    N = len(bounds)
+    opti = ca.Opti("conic")
+    e = opti.variable(N + 1)
+    opti.subject_to(e[0] == s0 - target)
+    cost = 0
+    for l in range(N):
+        u = (e[l + 1] - a * e[l]) / b
+        cost = cost + q * e[l] ** 2 + r * u ** 2
+        low, high = bounds[l]
+        opti.subject_to(e[l + 1] >= low - target)
+        if np.isfinite(high):
+            opti.subject_to(e[l + 1] <= high - target)
+    cost = cost + qf * e[N] ** 2
+    opti.minimize(cost)
+    opti.solver("qrqp", {"print_iter": False, "print_header": False, "print_info": False,
+                         "error_on_fail": False})
+    try:
+        sol = opti.solve()
+    except RuntimeError as exc:
+        raise SolverError(f"joint scale QP failed: {str(exc).splitlines()[0]}") from None
+    if not sol.stats().get("success", False):
+        raise SolverError("joint scale QP did not converge")
+    return np.asarray(sol.value(e), dtype=float).ravel() + target
