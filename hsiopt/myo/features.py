@@ -1,0 +1,314 @@
+"""EMG features over sliding windows, offline (vectorised) and online (one frame at a time).
+
+A *feature set* is a name such as ``"mean_std"`` (the paper's: mean and standard deviation of each
+channel, 16 numbers) or a ``+``-joined list of per-channel features, e.g. ``"mav+wl"``. Each
+per-channel feature contributes 8 numbers (one per channel), in the order given.
+
+Per-channel features of a window ``x[0..W-1]`` (raw int8 units):
+
+=========  ===============================================================
+``mean``   ``sum(x) / W``
+``std``    population standard deviation ``sqrt(sum(x^2)/W - mean^2)``
+``var``    population variance
+``mav``    mean absolute value ``sum(|x|) / W``
+``rms``    root mean square ``sqrt(sum(x^2) / W)``
+``wl``     waveform length per sample ``sum(|x[i+1] - x[i]|) / (W - 1)``
+``logvar`` ``log(var + 1/12)`` (1/12 = variance of integer rounding, so silent channels stay finite)
+=========  ===============================================================
+
+Windows: ``window_s`` long (default 1 s), a new one every ``shift_s`` (default 0.2 s, i.e. 5
+frames per second). Frame ``k`` covers samples ``k*S .. k*S+W-1`` (``W`` and ``S`` in samples) and is
+stamped ``t = (k*S + W) / rate`` seconds after the first sample, the end of the window. Both the
+offline function and :class:`FeatureStream` compute every frame from exact window sums (integer
+EMG summed in float64 is exact), so they agree to the last bit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from hsiopt.errors import InputError
+from hsiopt.myo.samples import EMG_CHANNELS, EMG_RATE_HZ, EmgBlock
+
+__all__ = [
+    "BASE_FEATURES",
+    "FEATURE_SETS",
+    "FeatureSettings",
+    "FeatureStream",
+    "emg_features",
+    "feature_names",
+    "parse_feature_set",
+]
+
+BASE_FEATURES = ("mean", "std", "var", "mav", "rms", "wl", "logvar")
+
+#: Named feature sets (aliases); any "+"-joined list of BASE_FEATURES is also accepted.
+FEATURE_SETS = {
+    "mean_std": ("mean", "std"),
+    "mav": ("mav",),
+    "rms": ("rms",),
+    "wl": ("wl",),
+    "logvar": ("logvar",),
+    "mav_wl": ("mav", "wl"),
+    "logvar_wl": ("logvar", "wl"),
+}
+
+_QUANTISATION_VAR = 1.0 / 12.0
+
+
+def parse_feature_set(features: str) -> tuple[str, ...]:
+    """Resolve a feature-set name (``"mean_std"``) or ``"a+b+..."`` into base feature names."""
+    if not isinstance(features, str) or not features.strip():
+        raise InputError("feature set must be a non-empty name such as 'mean_std' or 'mav+wl'")
+    text = features.strip().lower()
+    if text in FEATURE_SETS:
+        return FEATURE_SETS[text]
+    parts = tuple(p.strip() for p in text.split("+"))
+    unknown = [p for p in parts if p not in BASE_FEATURES]
+    if unknown:
+        raise InputError(
+            f"unknown feature {unknown[0]!r}; use one of {', '.join(FEATURE_SETS)} or a '+'-list "
+            f"of {', '.join(BASE_FEATURES)}"
+        )
+    if len(set(parts)) != len(parts):
+        raise InputError(f"feature set {features!r} repeats a feature")
+    return parts
+
+
+def feature_names(features: str, channels: int = EMG_CHANNELS) -> list[str]:
+    """Column names of a feature vector, e.g. ``["mean_0", ..., "std_7"]``."""
+    return [f"{name}_{c}" for name in parse_feature_set(features) for c in range(channels)]
+
+
+@dataclass(frozen=True)
+class FeatureSettings:
+    """Windowing and feature set.
+
+    Attributes
+    ----------
+    features : str
+        Feature-set name or ``+``-list (see module docstring).
+    window_s : float
+        Window length, s.
+    shift_s : float
+        Shift between consecutive windows, s.
+    rate : float
+        EMG sampling rate, Hz.
+    """
+
+    features: str = "mean_std"
+    window_s: float = 1.0
+    shift_s: float = 0.2
+    rate: float = EMG_RATE_HZ
+
+    def __post_init__(self):
+        parse_feature_set(self.features)
+        for name in ("window_s", "shift_s", "rate"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
+                raise InputError(f"{name} must be a finite number > 0, got {value!r}")
+        if self.window_samples < 2:
+            raise InputError("the window must hold at least 2 samples")
+
+    @property
+    def window_samples(self) -> int:
+        """Window length W in samples."""
+        return int(round(self.window_s * self.rate))
+
+    @property
+    def shift_samples(self) -> int:
+        """Shift S in samples (at least 1)."""
+        return max(1, int(round(self.shift_s * self.rate)))
+
+    @property
+    def n_features(self) -> int:
+        """Length of one feature vector."""
+        return EMG_CHANNELS * len(parse_feature_set(self.features))
+
+    def n_frames(self, n_samples: int) -> int:
+        """Number of complete windows in ``n_samples`` samples."""
+        W, S = self.window_samples, self.shift_samples
+        return 0 if n_samples < W else (n_samples - W) // S + 1
+
+    def to_dict(self) -> dict:
+        return {"features": self.features, "window_s": float(self.window_s),
+                "shift_s": float(self.shift_s), "rate": float(self.rate)}
+
+
+def _finish(parts: tuple[str, ...], W: int, s1, s2, sabs, sdiff) -> np.ndarray:
+    """Feature vectors from window sums of x, x^2, |x|, |dx| (each shape (k, 8))."""
+    mean = s1 / W
+    var = np.maximum(s2 / W - mean * mean, 0.0)
+    out = []
+    for name in parts:
+        if name == "mean":
+            out.append(mean)
+        elif name == "std":
+            out.append(np.sqrt(var))
+        elif name == "var":
+            out.append(var)
+        elif name == "mav":
+            out.append(sabs / W)
+        elif name == "rms":
+            out.append(np.sqrt(s2 / W))
+        elif name == "wl":
+            out.append(sdiff / (W - 1))
+        else:  # logvar
+            out.append(np.log(var + _QUANTISATION_VAR))
+    return np.concatenate(out, axis=1)
+
+
+def _as_emg(emg, name: str = "emg") -> np.ndarray:
+    arr = np.asarray(emg)
+    if arr.ndim != 2 or arr.shape[1] != EMG_CHANNELS:
+        raise InputError(f"{name} must have shape (n, {EMG_CHANNELS}), got {arr.shape}")
+    if arr.dtype.kind not in "iuf":
+        raise InputError(f"{name} must be numeric")
+    out = arr.astype(np.float64)
+    if not np.all(np.isfinite(out)):
+        raise InputError(f"{name} contains NaN or infinite values")
+    return out
+
+
+def emg_features(
+    emg: np.ndarray,
+    settings: FeatureSettings | None = None,
+    **kwargs,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Feature frames of an EMG recording (vectorised with cumulative sums).
+
+    Parameters
+    ----------
+    emg : ndarray, shape (n, 8)
+        EMG samples (int8 as the Myo sends them; floats accepted).
+    settings : FeatureSettings, optional
+        Windowing and feature set; or pass its fields as keywords (``features="mav"``, ...).
+
+    Returns
+    -------
+    t : ndarray, shape (k,)
+        Frame times: end of each window, s from the first sample.
+    features : ndarray, shape (k, n_features)
+
+    Raises
+    ------
+    InputError
+        Wrong shape, NaN, or fewer samples than one window.
+    """
+    if settings is None:
+        settings = FeatureSettings(**kwargs)
+    elif kwargs:
+        raise InputError("pass either settings or keyword fields, not both")
+    x = _as_emg(emg)
+    W, S = settings.window_samples, settings.shift_samples
+    k = settings.n_frames(x.shape[0])
+    if k == 0:
+        raise InputError(
+            f"EMG too short: {x.shape[0]} samples, one {settings.window_s:g} s window needs {W}"
+        )
+    parts = parse_feature_set(settings.features)
+    starts = np.arange(k) * S
+
+    def window_sums(values: np.ndarray, length: int) -> np.ndarray:
+        c = np.zeros((values.shape[0] + 1, EMG_CHANNELS))
+        np.cumsum(values, axis=0, out=c[1:])
+        return c[starts + length] - c[starts]
+
+    s1 = window_sums(x, W)
+    s2 = window_sums(x * x, W)
+    sabs = window_sums(np.abs(x), W) if "mav" in parts else None
+    sdiff = window_sums(np.abs(np.diff(x, axis=0)), W - 1) if "wl" in parts else None
+    t = (starts + W) / settings.rate
+    return t, _finish(parts, W, s1, s2, sabs, sdiff)
+
+
+class FeatureStream:
+    """Online feature frames from EMG arriving in blocks of any size.
+
+    Keeps the last window of samples; each completed frame costs O(W x 8) (constant), independent
+    of how long the stream has run. Frames are identical to :func:`emg_features` on the
+    concatenated samples.
+
+    Parameters
+    ----------
+    settings : FeatureSettings, optional
+        Or its fields as keywords.
+
+    Examples
+    --------
+    >>> stream = FeatureStream(features="mean_std")
+    >>> for block in source.blocks():                         # doctest: +SKIP
+    ...     for t, x in stream.push(block):
+    ...         ...
+    """
+
+    def __init__(self, settings: FeatureSettings | None = None, **kwargs):
+        if settings is None:
+            settings = FeatureSettings(**kwargs)
+        elif kwargs:
+            raise InputError("pass either settings or keyword fields, not both")
+        self.settings = settings
+        self._parts = parse_feature_set(settings.features)
+        self._W = settings.window_samples
+        self._S = settings.shift_samples
+        capacity = self._W + 4 * self._S + 256
+        self._buffer = np.zeros((capacity, EMG_CHANNELS))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all samples (the next frame needs a full window again)."""
+        self._fill = 0            # samples in the buffer
+        self._offset = 0          # absolute index of buffer[0]
+        self._next_start = 0      # absolute index where the next window starts
+        self.n_samples = 0        #: samples received so far
+
+    def push(self, block: EmgBlock | np.ndarray) -> list[tuple[float, np.ndarray]]:
+        """Add samples; return the frames completed by them as ``(t, features)`` pairs."""
+        emg = block.emg if isinstance(block, EmgBlock) else block
+        x = _as_emg(emg, "EMG block")
+        frames = []
+        pos = 0
+        while pos < x.shape[0]:
+            room = self._buffer.shape[0] - self._fill
+            if room == 0:
+                self._compact()
+                room = self._buffer.shape[0] - self._fill
+            take = min(room, x.shape[0] - pos)
+            self._buffer[self._fill:self._fill + take] = x[pos:pos + take]
+            self._fill += take
+            self.n_samples += take
+            pos += take
+            frames.extend(self._emit())
+        return frames
+
+    def extend(self, blocks: Iterable[EmgBlock]) -> Iterator[tuple[float, np.ndarray]]:
+        """Push every EMG block of an iterable (other blocks are skipped); yield frames."""
+        for block in blocks:
+            if isinstance(block, EmgBlock):
+                yield from self.push(block)
+
+    def _emit(self) -> list[tuple[float, np.ndarray]]:
+        out = []
+        W = self._W
+        while self._next_start + W <= self._offset + self._fill:
+            a = self._next_start - self._offset
+            window = self._buffer[a:a + W]
+            s1 = window.sum(axis=0, keepdims=True)
+            s2 = (window * window).sum(axis=0, keepdims=True)
+            sabs = np.abs(window).sum(axis=0, keepdims=True) if "mav" in self._parts else None
+            sdiff = (np.abs(np.diff(window, axis=0)).sum(axis=0, keepdims=True)
+                     if "wl" in self._parts else None)
+            t = (self._next_start + W) / self.settings.rate
+            out.append((t, _finish(self._parts, W, s1, s2, sabs, sdiff)[0]))
+            self._next_start += self._S
+        return out
+
+    def _compact(self) -> None:
+        keep_from = min(self._next_start, self._offset + self._fill) - self._offset
+        keep = self._fill - keep_from
+        self._buffer[:keep] = self._buffer[keep_from:self._fill]
+        self._offset += keep_from
+        self._fill = keep
