@@ -183,10 +183,11 @@ def validate_polygon(vertices) -> np.ndarray:
         )
     n_given = len(v)
     if n_given >= 2:
-        keep = np.any(v != np.roll(v, 1, axis=0), axis=1)
-        if not keep.any():  # all vertices identical
-            keep[0] = True
+        keep = np.ones(n_given, dtype=bool)
+        keep[1:] = np.any(v[1:] != v[:-1], axis=1)  # consecutive duplicates
         v = v[keep]
+        while len(v) >= 2 and np.all(v[-1] == v[0]):  # closing vertex(es) equal to the first
+            v = v[:-1]
     if len(v) < 3:
         dropped = n_given - len(v)
         note = f" after dropping {dropped} repeated vertices" if dropped else ""
@@ -217,8 +218,8 @@ def validate_polygon(vertices) -> np.ndarray:
             where = f" at ({_fmt(point[0])}, {_fmt(point[1])})"
             if len(edges) >= 2:
                 n = len(v)
-                names = ", ".join(f"{i + 1} (v{i + 1}-v{(i + 1) % n + 1})" for i in edges)
-                where += f" (edges {names})"
+                names = ", ".join(f"v{i + 1}-v{(i + 1) % n + 1}" for i in edges)
+                where += f", on edges {names}"
         elif reason:
             where = f" ({reason})"
         raise SelfIntersectingPolygonError(f"polygon is not simple: {kind}{where}")
