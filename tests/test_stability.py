@@ -1,0 +1,173 @@
+"""Theorem 1's bound and the exact spectral radius against networkx and dense numpy eig."""
+
+import math
+
+import networkx as nx
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import hsiopt.swarm.stability as stability
+from hsiopt.errors import DisconnectedGraphError, InputError
+from hsiopt.graphs.disk import disk_graph, graph_from_edges
+from hsiopt.swarm.stability import (
+    analyze_stability,
+    kp_stability_scan,
+    reduced_system_matrix,
+    spectral_radius,
+    spectral_radius_curve,
+    theorem_bound,
+)
+
+
+TWO = graph_from_edges(2, [(0, 1)])  # stand-in graph for the synthetic-rho scan tests
+
+
+def literal_A(graph, alpha, kp):
+    """Eq. (sc_ss) as printed, dense, from networkx matrices (independent of hsiopt's)."""
+    g = nx.from_scipy_sparse_array(graph.adjacency)
+    m = graph.n_agents
+    adj = nx.to_numpy_array(g, nodelist=range(m))
+    deg = adj.sum(1)
+    rw = (np.diag(deg) - adj) / deg[:, None]
+    w = np.zeros((m, m))
+    for i, j in g.edges():
+        w[i, j] = w[j, i] = 1.0 / (1.0 + max(deg[i], deg[j]))
+    w[np.diag_indices(m)] = 1.0 - w.sum(1)
+    eye, zero = np.eye(m), np.zeros((m, m))
+    return np.block([
+        [eye, eye, zero, zero],
+        [-alpha * rw - kp * eye, -alpha * rw, -kp * w, kp * eye],
+        [eye, zero, w, -eye],
+        [eye, zero, zero, zero],
+    ]), w
+
+
+def random_connected_graph(seed, m):
+    rng = np.random.default_rng(seed)
+    for _ in range(100):
+        pts = rng.uniform(0, 1, size=(m, 2))
+        graph = disk_graph(pts, 0.55)
+        if graph.is_connected:
+            return graph
+    raise AssertionError("no connected sample")
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 10_000), m=st.integers(3, 12), alpha=st.floats(0.05, 0.9))
+def test_theorem_quantities_match_networkx(seed, m, alpha):
+    graph = random_connected_graph(seed, m)
+    g = nx.from_scipy_sparse_array(graph.adjacency)
+    l2n = np.sort(np.linalg.eigvalsh(nx.normalized_laplacian_matrix(g).toarray()))[1]
+    _, w = literal_A(graph, alpha, 0.1)
+    l2w = np.sort(np.linalg.eigvalsh(np.eye(m) - w))[1]
+    tb = theorem_bound(graph, alpha)
+    assert tb.lambda2_normalized == pytest.approx(l2n, abs=1e-10)
+    assert tb.lambda2_metropolis == pytest.approx(l2w, abs=1e-10)
+    d1, d2 = 1 - (1 - alpha * l2n) ** 2, 1 - (1 - l2w) ** 2
+    assert tb.delta1 == pytest.approx(d1, abs=1e-10)
+    assert tb.delta2 == pytest.approx(d2, abs=1e-10)
+    assert tb.bound == pytest.approx(d1 * d2 / 2, abs=1e-12)
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 10_000), m=st.integers(3, 10), alpha=st.floats(0.05, 0.9),
+       kp=st.floats(0.05, 1.5))
+def test_spectral_radius_matches_dense_eig_of_literal_A(seed, m, alpha, kp):
+    graph = random_connected_graph(seed, m)
+    a, _ = literal_A(graph, alpha, kp)
+    values = np.linalg.eigvals(a)
+    # the FODAC invariant: one eigenvalue exactly 1 with known left/right eigenvectors
+    ones, zeros = np.ones(m), np.zeros(m)
+    left = np.concatenate([zeros, zeros, ones, -ones])
+    right = np.concatenate([ones, zeros, zeros, ones])
+    assert np.allclose(left @ a, left, atol=1e-12)
+    assert np.allclose(a @ right, right, atol=1e-12)
+    k = np.argmin(np.abs(values - 1.0))
+    assert abs(values[k] - 1.0) < 1e-8
+    rest = np.delete(values, k)
+    # reduced 3M matrix: same spectrum as A apart from M zeros
+    reduced = np.linalg.eigvals(reduced_system_matrix(graph, alpha, kp).toarray())
+    nonzero_a = np.sort_complex(values[np.abs(values) > 1e-6])
+    nonzero_b = np.sort_complex(reduced[np.abs(reduced) > 1e-6])
+    assert nonzero_a.size == nonzero_b.size
+    assert np.allclose(np.sort(np.abs(nonzero_a)), np.sort(np.abs(nonzero_b)), atol=1e-7)
+    # Only compare rho when no other eigenvalue sits next to the invariant one (else the
+    # "nearest to 1" choice above is ambiguous).
+    if np.min(np.abs(rest - 1.0)) > 1e-4:
+        assert spectral_radius(graph, alpha, kp) == pytest.approx(np.abs(rest).max(), abs=1e-8)
+
+
+def test_kp_zero_is_marginal():
+    """k_p = 0 leaves the centroid uncontrolled: a second eigenvalue 1 remains after deflation."""
+    graph = random_connected_graph(1, 8)
+    assert spectral_radius(graph, 0.3, 0.0) == pytest.approx(1.0, abs=1e-8)
+
+
+def test_kp_scan_brackets_the_boundary():
+    graph = random_connected_graph(7, 10)
+    scan = kp_stability_scan(graph, 0.2, n_scan=20, tol=1e-6)
+    assert scan.is_interval and len(scan.intervals) == 1
+    kmax = scan.kp_max
+    assert 0 < kmax < math.inf
+    assert spectral_radius(graph, 0.2, kmax - 1e-4) < 1.0
+    assert spectral_radius(graph, 0.2, kmax + 1e-4) > 1.0
+    # curve helper agrees with the pointwise function
+    curve = spectral_radius_curve(graph, 0.2, [0.1, kmax + 0.1])
+    assert curve[0] < 1 < curve[1]
+
+
+def test_kp_scan_reports_a_non_interval_stable_set(monkeypatch):
+    """The scan logic on a synthetic rho(k_p) with two stable intervals (0, 0.5) and (1, 1.5)."""
+    def fake_rho(graph, alpha, kp):
+        return 0.9 if (kp < 0.5 or 1.0 < kp < 1.5) else 1.1
+
+    monkeypatch.setattr(stability, "spectral_radius", fake_rho)
+    scan = kp_stability_scan(TWO, 0.15, kp_upper=2.0, n_scan=40, tol=1e-7)
+    assert not scan.is_interval
+    assert len(scan.intervals) == 2
+    assert scan.kp_max == pytest.approx(0.5, abs=1e-6)
+    assert scan.intervals[1][0] == pytest.approx(1.0, abs=1e-6)
+    assert scan.intervals[1][1] == pytest.approx(1.5, abs=1e-6)
+
+
+def test_kp_scan_extends_when_still_stable(monkeypatch):
+    monkeypatch.setattr(stability, "spectral_radius",
+                        lambda graph, alpha, kp: 0.5 if kp < 5.3 else 2.0)
+    scan = kp_stability_scan(TWO, 0.15, kp_upper=1.0, n_scan=10, tol=1e-7)
+    assert scan.kp_max == pytest.approx(5.3, abs=1e-6)
+    monkeypatch.setattr(stability, "spectral_radius", lambda graph, alpha, kp: 0.5)
+    scan = kp_stability_scan(TWO, 0.15, kp_upper=1.0, n_scan=4, max_upper=8.0)
+    assert scan.kp_max == math.inf
+
+
+def test_analyze_stability_report_and_errors():
+    graph = graph_from_edges(4, [(0, 1), (1, 2), (2, 3)])
+    report = analyze_stability(graph, alpha=0.15, kp=0.03, n_scan=10, tol=1e-4)
+    assert report.agents == 4 and report.edges == 3
+    assert report.invariant_eigenvalue == pytest.approx(1.0, abs=1e-10)
+    assert report.theorem_satisfied == (0.03 < report.theorem_bound)
+    assert report.stable == (report.spectral_radius < 1)
+    assert report.kp_max_exact > report.theorem_bound
+    with pytest.raises(DisconnectedGraphError, match="Assumption 1"):
+        analyze_stability(graph_from_edges(4, [(0, 1), (2, 3)]))
+    with pytest.raises(InputError, match="radius"):
+        analyze_stability(np.zeros((3, 2)))
+    with pytest.raises(InputError, match="alpha"):
+        analyze_stability(graph, alpha=-1.0)
+
+
+def test_paper_triangle_reference_numbers():
+    """DESIGN.md: 50-agent triangle, alpha = 0.15: bound 0.0009-0.14, exact k_p ~ 0.88-0.93."""
+    from hsiopt.hid.formation import fill_polygon
+
+    z = fill_polygon(np.array([[0.0, 0.0], [10.0, 0.0], [5.0, 8.0]]), 50).points
+    sparse = analyze_stability(z, radius=1.5 * 0.9, alpha=0.15, kp=0.03, n_scan=25, tol=1e-4)
+    dense = analyze_stability(z, radius=20.0, alpha=0.15, kp=0.03, n_scan=25, tol=1e-4)
+    assert dense.edges == 50 * 49 // 2  # complete graph
+    for report in (sparse, dense):
+        assert 0.0005 < report.theorem_bound < 0.2
+        assert 0.85 < report.kp_max_exact < 0.95
+        assert report.theorem_bound < 0.2 * report.kp_max_exact
+        assert report.stable
