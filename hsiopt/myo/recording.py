@@ -17,6 +17,7 @@ Files of a recording with prefix ``P`` (format version 1)
 The :class:`Recorder` appends rows and flushes both CSVs at least every ``flush_interval`` seconds
 (1 s by default) from a background timer, also while no data arrive (a lost connection), so a crash
 or a killed process loses at most the last second. ``fsync=True`` also forces the data to the disk.
+The readers ignore a last row without a line end in hsiopt's own files (a row cut by a crash).
 
 Plain EMG CSVs (public Myo data sets)
 -------------------------------------
@@ -484,14 +485,17 @@ def _guess_delimiter(line: str) -> str | None:
 
 
 def _data_lines(path: Path, what: str):
-    """Yield (line number, stripped text) of non-blank, non-comment lines."""
+    """Yield (line number, stripped text, unterminated) of non-blank, non-comment lines.
+
+    ``unterminated`` is True for a last line without a newline (possibly cut by a crash).
+    """
     handle = _open_text(path, what)
     with handle:
         try:
             for lineno, line in enumerate(handle, start=1):
                 text = line.strip()
                 if text and not text.startswith("#"):
-                    yield lineno, text
+                    yield lineno, text, not line.endswith(("\n", "\r"))
         except UnicodeDecodeError:
             raise FileFormatError(f"{path}: not a text CSV file") from None
 
@@ -587,7 +591,9 @@ def read_emg_csv(
     first_data_line = 0
     pending: list[tuple[int, list[str]]] = []  # headerless 9-column rows before time detection
 
-    for lineno, text in _data_lines(path, "EMG file"):
+    for lineno, text, unterminated in _data_lines(path, "EMG file"):
+        if unterminated and own_format:
+            break  # hsiopt's writer ends every row: this one was cut by a crash
         if n_columns is None:
             delimiter = _guess_delimiter(text)
             fields = _split(text, delimiter)
@@ -701,7 +707,9 @@ def read_imu_csv(path: str | os.PathLike, *, gap_factor: float = 3.0,
     path = Path(path)
     rows: list[list[float]] = []
     header_seen = False
-    for lineno, text in _data_lines(path, "IMU file"):
+    for lineno, text, unterminated in _data_lines(path, "IMU file"):
+        if unterminated and header_seen:
+            break  # hsiopt's writer ends every row: this one was cut by a crash
         fields = _split(text, ",")
         if not header_seen:
             names = tuple(f.lower() for f in fields)
