@@ -56,6 +56,7 @@ __all__ = [
     "accuracy",
     "confusion_matrix",
     "load_model",
+    "parse_gesture_order",
     "protocol_frame_labels",
     "window_labels",
 ]
@@ -67,7 +68,8 @@ REST = GESTURES.index("rest")
 _LOG_2PI = math.log(2.0 * math.pi)
 
 
-def _parse_order(order: Sequence[str] | str) -> list[int]:
+def parse_gesture_order(order: Sequence[str] | str) -> list[int]:
+    """Gesture indices of a protocol order (names or ``"a,b,..."``); every gesture must appear."""
     if isinstance(order, str):
         order = [p.strip() for p in order.split(",") if p.strip()]
     order = list(order)
@@ -114,7 +116,7 @@ def protocol_frame_labels(
     labels : ndarray, shape (k,), int
         Gesture index (GESTURES order), or -1 for frames left unlabelled.
     """
-    codes = np.array(_parse_order(order))
+    codes = np.array(parse_gesture_order(order))
     if not (gesture_seconds > 0 and window_s > 0 and guard_s >= 0):
         raise InputError("gesture_seconds and window_s must be > 0 and guard_s >= 0")
     end = np.asarray(frame_t, dtype=float) - start_s

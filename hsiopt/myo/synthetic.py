@@ -413,10 +413,11 @@ class SyntheticArmband:
         Session parameters (default: drawn from ``seed``, with ``rotation``).
     rotation : int or bool
         Electrode rotation of the drawn session.
-    arm_path : ndarray, shape (k, 2), optional
-        Planar pointer path (closed polygon) the arm traces for the IMU; used when
-        :mod:`hsiopt.myo.arm_motion` is available. Without it (or without that module) the IMU
-        reports a constant orientation and zero angular velocity.
+    arm_path : ndarray of shape (k, 2), None or False
+        Vertices (m) of the closed polygon the fingertip traces, for the IMU
+        (:func:`hsiopt.myo.arm_motion.simulate_arm_imu`, 0.2 m/s from vertex 0 at t = 0).
+        None: the pentagon of :func:`hsiopt.myo.arm_motion.pentagon`. False: the arm stays
+        still (constant orientation, zero angular velocity, gravity only).
     realtime : bool
         Pace the blocks at the sample clock (sleeping), like a live band.
     chunk_seconds : float
@@ -431,7 +432,7 @@ class SyntheticArmband:
         seconds: float | None = 60.0,
         session: SessionParams | None = None,
         rotation: int | bool = False,
-        arm_path: np.ndarray | None = None,
+        arm_path: np.ndarray | None | bool = None,
         realtime: bool = False,
         chunk_seconds: float = 10.0,
         **emg_options,
@@ -447,7 +448,17 @@ class SyntheticArmband:
             self.gesture_schedule = random_schedule(seconds, self._rng)
         else:
             self.gesture_schedule = None
-        self.arm_path = None if arm_path is None else np.asarray(arm_path, dtype=float)
+        if arm_path is None:
+            from hsiopt.myo.arm_motion import pentagon
+
+            arm_path = pentagon()
+        if arm_path is False:
+            self.arm_path = None
+        else:
+            self.arm_path = np.asarray(arm_path, dtype=float)
+            if self.arm_path.ndim != 2 or self.arm_path.shape[0] < 3 or self.arm_path.shape[1] != 2:
+                raise InputError(f"arm_path must be (k >= 3, 2) polygon vertices, got "
+                                 f"{self.arm_path.shape}")
         self.realtime = bool(realtime)
         if chunk_seconds <= 0:
             raise InputError("chunk_seconds must be > 0")
@@ -497,14 +508,10 @@ class SyntheticArmband:
 
     def _imu(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         n = t.shape[0]
-        if self.arm_path is not None:
-            try:
-                from hsiopt.myo.arm_motion import simulate_arm_imu
-            except ImportError:
-                simulate_arm_imu = None
-            if simulate_arm_imu is not None:
-                out = simulate_arm_imu(t, self.arm_path)
-                return out[0], out[1], out[2]
+        if self.arm_path is not None and n:
+            from hsiopt.myo.arm_motion import simulate_arm_imu
+
+            return simulate_arm_imu(t, self.arm_path, path_kind="polygon")
         quaternion = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
         accel = np.tile([0.0, 0.0, 1.0], (n, 1))
         gyro = np.zeros((n, 3))
