@@ -499,7 +499,7 @@ def plan_formation(
         ])
         modes = _cheapest(costs[1:])
         hid_cost = hid.value - joint["sequential_scale_hid_cost"] + joint["scale_hid_cost"]
-        details.update({k: v for k, v in joint.items() if k != "scales"})
+        details.update({k: v for k, v in joint.items() if k not in ("scales", "grids")})
     operating = float(np.sum(costs[np.arange(1, len(states)), modes]))
     if not np.isfinite(operating):
         raise SolverError("the plan uses an infeasible mode")
@@ -560,8 +560,9 @@ def plan_joint_scale(hid: HIDTrajectory, formations, radii, kappa, A=None, B=Non
     Returns
     -------
     dict
-        ``scales`` (N + 1,), ``scale_hid_cost``, ``sequential_scale_hid_cost``, ``dp_value``,
-        ``grid_points``, ``polished`` (bool).
+        ``scales`` (N + 1,), ``scale_hid_cost``, ``sequential_scale_hid_cost``, ``dp_value``
+        (optimal value of the DP on the grid), ``dp_scales`` (its path), ``grids`` (list of the
+        per-step grids), ``grid_points``, ``polished`` (bool: the QP improved the DP path).
     """
     from scipy.spatial.distance import pdist
 
@@ -584,9 +585,7 @@ def plan_joint_scale(hid: HIDTrajectory, formations, radii, kappa, A=None, B=Non
         grids.append(points)
     stage = [np.zeros(1)]
     for l in range(1, N + 1):
-        values = np.array([operating_costs(formations[l] * s, radii, kappa).min()
-                           for s in grids[l]])
-        stage.append(values)
+        stage.append(_min_cost_on_grid(formations[l], grids[l], radii, kappa))
 
     def scale_cost(e):
         return q * e * e
@@ -644,9 +643,31 @@ def plan_joint_scale(hid: HIDTrajectory, formations, radii, kappa, A=None, B=Non
         "scale_hid_cost": hid_scale_cost(scales),
         "sequential_scale_hid_cost": hid_scale_cost(seq_scales),
         "dp_value": dp_value,
+        "dp_scales": np.array([grids[l][path_index[l]] for l in range(N + 1)]),
+        "grids": grids,
         "grid_points": int(sum(len(g) for g in grids)),
         "polished": polished,
     }
+
+
+def _min_cost_on_grid(z, scales, radii, kappa) -> np.ndarray:
+    """``min_nu J_nu`` on ``s z`` for every s, evaluating each distinct graph once.
+
+    The nu-disk graph on ``s z`` is determined by how many pairwise distances of z are
+    ``<= nu / s``, so grid points with the same count for a radius share its cost.
+    """
+    from scipy.spatial.distance import pdist
+
+    distances = np.sort(pdist(z))
+    best = np.full(len(scales), np.inf)
+    for nu in radii:
+        counts = np.searchsorted(distances, nu / np.asarray(scales), side="right")
+        cache: dict[int, float] = {}
+        for j, (s, k) in enumerate(zip(scales, counts)):
+            if k not in cache:
+                cache[int(k)] = float(operating_costs(z * s, [nu], kappa)[0])
+            best[j] = min(best[j], cache[int(k)])
+    return best
 
 
 def _polish_scales(s0, target, bounds, a, b, q, r, qf) -> np.ndarray:
