@@ -1,0 +1,395 @@
+"""The discrete-time switched LQR problem: modes, validation, JSON files.
+
+A problem has ``m`` modes ``(A_i, B_i, Q_i, R_i)``, a terminal weight ``Q_f``, a horizon ``N`` and a
+start state ``x0``. The cost of a mode sequence ``mu`` and inputs ``u`` is
+
+    J = sum_{l=0}^{N-1} (x_l' Q_{mu_l}(l) x_l + u_l' R_{mu_l}(l) u_l) + x_N' Q_f x_N,
+    x_{l+1} = A_{mu_l}(l) x_l + B_{mu_l}(l) u_l.
+
+Every mode matrix may be one matrix (time-invariant) or a sequence of ``N`` matrices, one per step
+``l = 0..N-1`` (time-varying). Internally the problem is stored as stacked arrays indexed
+``[step, mode]``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hsiopt.errors import FileFormatError, ProblemError
+
+#: Version written by :meth:`SwitchedLQRProblem.to_dict`; files with a larger version are refused.
+FORMAT_VERSION = 1
+
+_SYM_TOL = 1e-9
+_PSD_TOL = 1e-9
+
+
+class ProblemTooLargeError(ProblemError):
+    """The requested method would enumerate more mode sequences or matrices than allowed."""
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One mode (subsystem) of a switched linear system with its quadratic costs.
+
+    Each field is either one matrix (the same at every step) or a sequence of ``N`` matrices, one
+    for each step ``l = 0..N-1`` of the horizon.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n) or (N, n, n)
+        State matrix.
+    B : array_like, shape (n, p) or (N, n, p)
+        Input matrix.
+    Q : array_like, shape (n, n) or (N, n, n)
+        State weight, symmetric positive semidefinite.
+    R : array_like, shape (p, p) or (N, p, p)
+        Input weight, symmetric positive definite.
+    """
+
+    A: Any
+    B: Any
+    Q: Any
+    R: Any
+
+
+def _as_array(value: Any, name: str) -> np.ndarray:
+    try:
+        out = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ProblemError(f"{name} must be a numeric matrix (or a list of matrices)") from None
+    if out.dtype == object:
+        raise ProblemError(f"{name} is ragged: rows of different lengths")
+    if not np.all(np.isfinite(out)):
+        raise ProblemError(f"{name} contains NaN or infinite values")
+    return out
+
+
+def _per_step(value: Any, name: str, horizon: int, rows: int | None, cols: int | None) -> np.ndarray:
+    """Return ``value`` as an array of shape (horizon, rows, cols); None matches any size."""
+    arr = _as_array(value, name)
+    if arr.ndim == 2:
+        arr = np.broadcast_to(arr, (horizon, *arr.shape)).copy()
+    elif arr.ndim == 3:
+        if arr.shape[0] != horizon:
+            raise ProblemError(
+                f"{name} is time-varying with {arr.shape[0]} matrices, but the horizon N is "
+                f"{horizon} (give one matrix per step l = 0..N-1, or a single matrix)"
+            )
+    else:
+        raise ProblemError(
+            f"{name} must be a matrix or a list of N matrices, got an array of dimension {arr.ndim}"
+        )
+    want_r = rows if rows is not None else arr.shape[1]
+    want_c = cols if cols is not None else arr.shape[2]
+    if arr.shape[1:] != (want_r, want_c):
+        raise ProblemError(
+            f"{name} must be {want_r}x{want_c}, got {arr.shape[1]}x{arr.shape[2]}"
+        )
+    return arr
+
+
+def _check_symmetric(mat: np.ndarray, name: str) -> None:
+    scale = max(1.0, float(np.max(np.abs(mat))))
+    if np.max(np.abs(mat - mat.T)) > _SYM_TOL * scale:
+        raise ProblemError(f"{name} is not symmetric")
+
+
+def _check_psd(mat: np.ndarray, name: str, definite: bool) -> None:
+    _check_symmetric(mat, name)
+    eig = np.linalg.eigvalsh(0.5 * (mat + mat.T))
+    scale = max(1.0, float(np.max(np.abs(eig))))
+    if definite:
+        if eig[0] <= 1e-12 * scale:
+            raise ProblemError(
+                f"{name} is not positive definite (smallest eigenvalue {eig[0]:.3g})"
+            )
+    elif eig[0] < -_PSD_TOL * scale:
+        raise ProblemError(
+            f"{name} is not positive semidefinite (smallest eigenvalue {eig[0]:.3g})"
+        )
+
+
+def _step_name(base: str, arr_was_varying: bool, step: int) -> str:
+    return f"{base}[{step}]" if arr_was_varying else base
+
+
+class SwitchedLQRProblem:
+    """A finite-horizon discrete-time switched LQR problem (validated on construction).
+
+    Parameters
+    ----------
+    modes : sequence of Mode
+        The ``m >= 1`` modes. All share the state dimension ``n`` and the input dimension ``p``.
+    Qf : array_like, shape (n, n)
+        Terminal weight, symmetric positive semidefinite.
+    horizon : int
+        Number of steps ``N >= 1``.
+    x0 : array_like, shape (n,)
+        Initial state.
+
+    Attributes
+    ----------
+    A : ndarray, shape (N, m, n, n)
+        ``A[l, i]`` is mode ``i``'s state matrix at step ``l`` (likewise ``B``, ``Q``, ``R``).
+    B : ndarray, shape (N, m, n, p)
+    Q : ndarray, shape (N, m, n, n)
+    R : ndarray, shape (N, m, p, p)
+    Qf : ndarray, shape (n, n)
+    x0 : ndarray, shape (n,)
+    horizon, n_modes, n_states, n_inputs : int
+    time_varying : bool
+        True if any mode matrix changes with the step.
+
+    Raises
+    ------
+    ProblemError
+        Shapes disagree, a matrix has NaN/inf, ``Q_i``/``Q_f`` is not symmetric PSD, ``R_i`` is
+        not symmetric PD, or the horizon is not a positive integer. The message names the matrix.
+    """
+
+    def __init__(self, modes, Qf, horizon: int, x0) -> None:
+        if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
+            if isinstance(horizon, float) and horizon.is_integer():
+                horizon = int(horizon)
+            else:
+                raise ProblemError(f"horizon N must be a positive integer, got {horizon!r}")
+        horizon = int(horizon)
+        if horizon < 1:
+            raise ProblemError(f"horizon N must be >= 1, got {horizon}")
+        modes = list(modes)
+        if not modes:
+            raise ProblemError("a switched LQR problem needs at least one mode")
+        x0 = _as_array(x0, "x0").reshape(-1) if np.ndim(x0) <= 1 else None
+        if x0 is None:
+            raise ProblemError("x0 must be a vector")
+        n = x0.size
+        if n == 0:
+            raise ProblemError("x0 is empty")
+        Qf = _as_array(Qf, "Qf")
+        if Qf.shape != (n, n):
+            raise ProblemError(
+                f"Qf must be {n}x{n} (x0 has {n} entries), got {'x'.join(map(str, Qf.shape))}"
+            )
+        _check_psd(Qf, "Qf", definite=False)
+
+        stacks: dict[str, list[np.ndarray]] = {"A": [], "B": [], "Q": [], "R": []}
+        p = None
+        varying = False
+        for i, mode in enumerate(modes):
+            if not isinstance(mode, Mode):
+                raise ProblemError(f"modes[{i}] must be a Mode, got {type(mode).__name__}")
+            A = _per_step(mode.A, f"modes[{i}].A", horizon, n, n)
+            B = _per_step(mode.B, f"modes[{i}].B", horizon, n, p)
+            if p is None:
+                p = B.shape[2]
+                if p == 0:
+                    raise ProblemError(f"modes[{i}].B has no columns (no inputs)")
+            Q = _per_step(mode.Q, f"modes[{i}].Q", horizon, n, n)
+            R = _per_step(mode.R, f"modes[{i}].R", horizon, p, p)
+            for key, raw, arr in (("A", mode.A, A), ("B", mode.B, B), ("Q", mode.Q, Q),
+                                  ("R", mode.R, R)):
+                tv = np.ndim(raw) == 3
+                varying = varying or (tv and not np.all(arr == arr[:1]))
+                if key in ("Q", "R"):
+                    for step in range(horizon if tv else 1):
+                        _check_psd(arr[step], _step_name(f"modes[{i}].{key}", tv, step),
+                                   definite=(key == "R"))
+                stacks[key].append(arr)
+        self.A = np.stack(stacks["A"], axis=1)
+        self.B = np.stack(stacks["B"], axis=1)
+        self.Q = np.stack(stacks["Q"], axis=1)
+        self.R = np.stack(stacks["R"], axis=1)
+        # exact symmetrisation so the Riccati maps keep symmetric matrices symmetric
+        self.Q = 0.5 * (self.Q + np.swapaxes(self.Q, -1, -2))
+        self.R = 0.5 * (self.R + np.swapaxes(self.R, -1, -2))
+        self.Qf = 0.5 * (Qf + Qf.T)
+        self.x0 = x0
+        self.horizon = horizon
+        self.n_modes = len(modes)
+        self.n_states = n
+        self.n_inputs = int(p)
+        self.time_varying = bool(varying)
+        self.modes = modes
+
+    def __repr__(self) -> str:
+        return (
+            f"SwitchedLQRProblem(n_modes={self.n_modes}, n_states={self.n_states}, "
+            f"n_inputs={self.n_inputs}, horizon={self.horizon}, "
+            f"time_varying={self.time_varying})"
+        )
+
+    def check_modes(self, modes) -> np.ndarray:
+        """Validate a mode sequence: ``N`` integers in ``0..m-1``. Returns it as an int array."""
+        try:
+            seq = np.asarray(modes)
+        except (TypeError, ValueError):
+            raise ProblemError("a mode sequence must be a list of integers") from None
+        if seq.shape != (self.horizon,):
+            raise ProblemError(
+                f"a mode sequence needs {self.horizon} entries (one per step), got shape "
+                f"{seq.shape}"
+            )
+        if seq.dtype.kind == "f" and np.all(np.isfinite(seq)) and np.all(seq == np.round(seq)):
+            seq = seq.astype(int)
+        if seq.dtype.kind not in "iu":
+            raise ProblemError("a mode sequence must contain integers")
+        if np.any(seq < 0) or np.any(seq >= self.n_modes):
+            raise ProblemError(f"mode indices must be in 0..{self.n_modes - 1} (0-based)")
+        return seq.astype(int)
+
+    def sequence_cost(self, modes, controls) -> tuple[float, np.ndarray]:
+        """Exact cost of applying ``controls`` with ``modes`` from ``x0``.
+
+        Returns
+        -------
+        cost : float
+        states : ndarray, shape (N + 1, n)
+        """
+        seq = self.check_modes(modes)
+        u = np.asarray(controls, dtype=float).reshape(self.horizon, self.n_inputs)
+        x = self.x0.copy()
+        states = [x]
+        cost = 0.0
+        for step, i in enumerate(seq):
+            cost += float(x @ self.Q[step, i] @ x + u[step] @ self.R[step, i] @ u[step])
+            x = self.A[step, i] @ x + self.B[step, i] @ u[step]
+            states.append(x)
+        cost += float(x @ self.Qf @ x)
+        return cost, np.array(states)
+
+    # ------------------------------------------------------------------ JSON
+    def to_dict(self) -> dict:
+        """JSON-ready description (time-varying fields as lists of N matrices)."""
+
+        def field(arr: np.ndarray):
+            if np.all(arr == arr[:1]):
+                return arr[0].tolist()
+            return arr.tolist()
+
+        modes = []
+        for i in range(self.n_modes):
+            modes.append({key: field(getattr(self, key)[:, i]) for key in ("A", "B", "Q", "R")})
+        return {
+            "format_version": FORMAT_VERSION,
+            "modes": modes,
+            "Qf": self.Qf.tolist(),
+            "N": self.horizon,
+            "x0": self.x0.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "problem") -> SwitchedLQRProblem:
+        """Build a problem from the JSON schema documented in ``docs/dslqr.md``.
+
+        ``{"format_version": 1, "modes": [{"A", "B", "Q", "R"}, ...], "Qf", "N", "x0"}``; each mode
+        matrix may be a list of ``N`` matrices (time-varying). ``"horizon"`` is accepted for ``"N"``.
+        """
+        if not isinstance(data, dict):
+            raise FileFormatError(f"{source}: top level must be a JSON object")
+        version = data.get("format_version", FORMAT_VERSION)
+        if not isinstance(version, int) or isinstance(version, bool) or version < 1:
+            raise FileFormatError(f"{source}: format_version must be a positive integer")
+        if version > FORMAT_VERSION:
+            raise FileFormatError(
+                f"{source}: format_version {version} is newer than supported ({FORMAT_VERSION})"
+            )
+        if "N" not in data and "horizon" in data:
+            data = {**data, "N": data["horizon"]}
+        for key in ("modes", "Qf", "N", "x0"):
+            if key not in data:
+                raise ProblemError(f"{source}: missing key {key!r}")
+        raw_modes = data["modes"]
+        if not isinstance(raw_modes, list) or not raw_modes:
+            raise ProblemError(f"{source}: 'modes' must be a non-empty list")
+        modes = []
+        for i, raw in enumerate(raw_modes):
+            if not isinstance(raw, dict):
+                raise ProblemError(f"{source}: modes[{i}] must be an object with A, B, Q, R")
+            missing = [k for k in ("A", "B", "Q", "R") if k not in raw]
+            if missing:
+                raise ProblemError(f"{source}: modes[{i}] is missing key {missing[0]!r}")
+            modes.append(Mode(raw["A"], raw["B"], raw["Q"], raw["R"]))
+        horizon = data["N"]
+        if isinstance(horizon, bool) or not isinstance(horizon, int):
+            raise ProblemError(f"{source}: N must be a positive integer, got {horizon!r}")
+        try:
+            return cls(modes, data["Qf"], horizon, data["x0"])
+        except ProblemError as exc:
+            raise ProblemError(f"{source}: {exc}") from None
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the problem as JSON (format version :data:`FORMAT_VERSION`)."""
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1) + "\n")
+
+
+def _reject_constant(token: str):
+    raise ValueError(f"non-finite number {token}")
+
+
+def load_problem(path: str | os.PathLike) -> SwitchedLQRProblem:
+    """Read a problem JSON file.
+
+    Raises
+    ------
+    FileFormatError
+        The file cannot be read or is not JSON.
+    ProblemError
+        A key is missing or the matrices are invalid (the message names the file and the defect).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise FileFormatError(f"cannot read problem file {str(path)!r}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise FileFormatError(f"{path}: not a text JSON file") from None
+    try:
+        data = json.loads(text, parse_constant=_reject_constant)
+    except ValueError as exc:
+        raise FileFormatError(f"{path}: invalid JSON ({exc})") from None
+    return SwitchedLQRProblem.from_dict(data, source=str(path))
+
+
+def random_problem(
+    n_states: int = 3,
+    n_modes: int = 3,
+    horizon: int = 8,
+    n_inputs: int = 1,
+    seed=None,
+    time_varying: bool = False,
+) -> SwitchedLQRProblem:
+    """A random well-posed problem (for tests, benchmarks and studies).
+
+    ``A_i`` has spectral radius about 1.2 (open-loop unstable), ``B_i``, ``x0`` are Gaussian,
+    ``Q_i = G G'`` PSD (rank ``n``), ``R_i`` a random PD matrix, ``Q_f = I``. With
+    ``time_varying=True`` each ``Q_i`` gets a different positive multiple at each step.
+
+    Parameters
+    ----------
+    seed : int, numpy.random.Generator or None
+    """
+    rng = np.random.default_rng(seed)
+    modes = []
+    for _ in range(n_modes):
+        A = rng.standard_normal((n_states, n_states))
+        A *= 1.2 / max(np.max(np.abs(np.linalg.eigvals(A))), 1e-9)
+        B = rng.standard_normal((n_states, n_inputs))
+        G = rng.standard_normal((n_states, n_states))
+        Q = G @ G.T / n_states
+        H = rng.standard_normal((n_inputs, n_inputs))
+        R = H @ H.T / n_inputs + 0.5 * np.eye(n_inputs)
+        if time_varying:
+            Q = np.stack([Q * rng.uniform(0.2, 3.0) for _ in range(horizon)])
+        modes.append(Mode(A, B, Q, R))
+    x0 = rng.standard_normal(n_states)
+    if math.isclose(float(np.linalg.norm(x0)), 0.0):
+        x0[0] = 1.0
+    return SwitchedLQRProblem(modes, np.eye(n_states), horizon, x0)
