@@ -228,6 +228,15 @@ class ArmDecoder:
     max_gap_s : float
         A gap between IMU samples longer than this (dropped samples, a reconnect) is bridged by
         prediction-only steps (at most 10 s worth) before the next update; ``gaps`` counts them.
+    steady_tol : float
+        Once an update changes the covariance by less than this (relative, max-abs), the gain
+        has converged and later steps use it as a fixed gain (filterpy's steady-state form, a
+        few µs per step instead of ~80). A gap switches back to full updates. 0 disables.
+
+    Notes
+    -----
+    ``self.kf`` is the :class:`filterpy.kalman.KalmanFilter`; ``kf.F``, ``kf.B``, ``kf.H``,
+    ``kf.Q``, ``kf.R`` are the model above and ``kf.x``, ``kf.P`` the current estimate.
     """
 
     def __init__(
@@ -242,6 +251,7 @@ class ArmDecoder:
         center="first",
         mapping: PointerMapping | None = None,
         max_gap_s: float = 0.2,
+        steady_tol: float = 1e-12,
     ):
         from filterpy.kalman import KalmanFilter
 
@@ -291,8 +301,12 @@ class ArmDecoder:
         else:
             self._center_mode, self._center = "fixed", _pair(center, "center")
         self.max_gap_s = float(max_gap_s)
+        if not (0 <= steady_tol < 1):
+            raise InputError(f"steady_tol must be in [0, 1), got {steady_tol!r}")
+        self.steady_tol = float(steady_tol)
 
         F, B, G = process_model(eta)
+        self._F, self._B, self._zero_input = F, B, np.zeros(2)
         kf = KalmanFilter(dim_x=4, dim_z=4, dim_u=2)
         kf.F = F
         kf.B = B
@@ -314,6 +328,7 @@ class ArmDecoder:
         self._yaw_unwrapped = None
         if self._center_mode == "first":
             self._center = None
+        self._steady_gain = None
         self.n_steps = 0
         self.gaps = 0
 
@@ -393,6 +408,7 @@ class ArmDecoder:
             kf.x = z.astype(float).copy()
             kf.P = kf.R.copy()
             self._initialised = True
+            self._steady_gain = None
         else:
             dt = t - self._last_t
             if dt > self.max_gap_s:
@@ -400,14 +416,91 @@ class ArmDecoder:
                 for _ in range(max(missing, 0)):
                     kf.predict()
                 self.gaps += 1
+                self._steady_gain = None
             if self.acceleration_input == "gyro_difference":
-                kf.predict(u=(rate - self._last_rate) / self.sample_period)
+                u = (rate - self._last_rate) / self.sample_period
             else:
-                kf.predict()
-            kf.update(z)
+                u = self._zero_input
+            gain = self._steady_gain
+            if gain is not None:
+                # converged: the fixed-gain recursion of filterpy's predict/update_steadystate
+                prior = self._F @ kf.x + self._B @ u
+                kf.x = prior + gain @ (z - prior)
+            else:
+                previous_P = kf.P.copy()
+                kf.predict(u=u)
+                kf.update(z)
+                if np.max(np.abs(kf.P - previous_P)) <= self.steady_tol * np.max(np.abs(kf.P)):
+                    self._steady_gain = np.array(kf.K, dtype=float)
         self._last_t = float(t)
         self._last_rate = rate.copy()
         self.n_steps += 1
+
+    def _run(self, t: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Filter consecutive measurements; returns the posterior states, shape (n, 4)."""
+        n = t.shape[0]
+        states = np.empty((n, 4))
+        k = 0
+        while k < n:
+            if self._steady_gain is None or not self._initialised:
+                self._step_measurement(float(t[k]), z[k])
+                states[k] = self.kf.x
+                k += 1
+            else:
+                k = self._run_steady(t, z, k, states)
+        return states
+
+    def _run_steady(self, t: np.ndarray, z: np.ndarray, k: int, states: np.ndarray) -> int:
+        """Fixed-gain steps in plain floats from sample ``k`` until a gap or the end.
+
+        The model is decoupled per axis (block-diagonal F, B, Q, R, H = I), so the converged gain
+        has the per-axis 2×2 structure used here; returns the index of the first unprocessed sample.
+        """
+        K = self._steady_gain
+        kx = (K[0, 0], K[0, 2], K[2, 0], K[2, 2])
+        ky = (K[1, 1], K[1, 3], K[3, 1], K[3, 3])
+        eta = self.sample_period
+        half = eta * eta / 2
+        use_input = self.acceleration_input == "gyro_difference"
+        px, py, vx, vy = (float(v) for v in self.kf.x)
+        rx, ry = float(self._last_rate[0]), float(self._last_rate[1])
+        last_t = self._last_t
+        max_gap = self.max_gap_s
+        tl = t.tolist()
+        zl = z.tolist()
+        n = len(tl)
+        start = k
+        out = []
+        append = out.append
+        while k < n:
+            tk = tl[k]
+            if tk - last_t > max_gap:
+                break
+            zpx, zpy, zvx, zvy = zl[k]
+            if use_input:
+                ux, uy = (zvx - rx) / eta, (zvy - ry) / eta
+            else:
+                ux = uy = 0.0
+            ppx, pvx = px + eta * vx + half * ux, vx + eta * ux
+            ppy, pvy = py + eta * vy + half * uy, vy + eta * uy
+            ex, evx, ey, evy = zpx - ppx, zvx - pvx, zpy - ppy, zvy - pvy
+            px, vx = ppx + kx[0] * ex + kx[1] * evx, pvx + kx[2] * ex + kx[3] * evx
+            py, vy = ppy + ky[0] * ey + ky[1] * evy, pvy + ky[2] * ey + ky[3] * evy
+            rx, ry = zvx, zvy
+            last_t = tk
+            append((px, py, vx, vy))
+            k += 1
+        if out:
+            states[start:k] = out
+        self.kf.x = np.array([px, py, vx, vy])
+        self._last_rate = np.array([rx, ry])
+        self._last_t = last_t
+        self.n_steps += k - start
+        if k < n:  # a gap: back to full filterpy steps (covariance grows again)
+            self._step_measurement(float(t[k]), z[k])
+            states[k] = self.kf.x
+            k += 1
+        return k
 
     def step(self, t: float, quaternion, gyro_dps) -> np.ndarray:
         """Process one IMU sample; returns the pointer coordinates (2,) after the update."""
@@ -428,10 +521,7 @@ class ArmDecoder:
         z = self.measurements(block.quaternion, block.gyro) if n else np.zeros((0, 4))
         if not np.all(np.isfinite(z)):
             raise InputError("IMU block gives non-finite measurements (NaN in quaternion or gyro)")
-        states = np.empty((n, 4))
-        for k in range(n):
-            self._step_measurement(t[k], z[k])
-            states[k] = self.kf.x
+        states = self._run(t, z)
         return ArmTrack(
             t=t.copy(),
             position=states[:, :2],
