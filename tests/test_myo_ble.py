@@ -428,3 +428,33 @@ def test_sample_clock_detects_lost_packets():
     assert abs(clock.lost_samples - 200) <= 10
     after = true_last[keep][800:]
     assert np.max(np.abs(last[800:] - after)) < 0.05
+
+
+def test_cli_record_resumes_after_a_disconnect(tmp_path, monkeypatch, capsys):
+    import json
+
+    import hsiopt.cli.myo as cli_myo
+    from hsiopt.cli import main
+
+    band = FakeBand()
+    monkeypatch.setattr(cli_myo, "_ble_source", lambda args: make_source(band))
+    prefix = tmp_path / "live"
+    status = []
+    worker = threading.Thread(
+        target=lambda: status.append(main(["myo", "record", str(prefix), "--seconds", "2.5",
+                                           "--json"])), daemon=True)
+    worker.start()
+    wait_until(lambda: band.clients and len(band.current.callbacks) == 5)
+    send_emg(band.current, 0, 100, t0=0.0)  # samples 0.005 .. 1.0 s
+    wait_until(lambda: (tmp_path / "live_emg.csv").exists()
+               and (tmp_path / "live_emg.csv").read_text().count("\n") == 201, timeout=5)
+    band.current.drop()
+    wait_until(lambda: len(band.clients) == 2 and len(band.current.callbacks) == 5)
+    send_emg(band.current, 100, 150, t0=1.5)  # samples 1.505 .. 3.0 s; recording stops at 2.5 s
+    worker.join(15)
+    assert status == [0]
+    out = json.loads(capsys.readouterr().out)
+    assert out["emg_samples"] == 400 and out["reconnects"] == 1 and out["emg_gaps"] == 1
+    assert out["firmware"] == "1.5.1970" and out["device_address"] == "C0:FF:EE:00:00:01"
+    expected_connect_sequence(band, 1)
+    assert all(not w.startswith(b"\x04") for w in band.writes())

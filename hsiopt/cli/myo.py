@@ -77,6 +77,13 @@ def _add_record(myo_subparsers) -> None:
     parser.set_defaults(handler=run_record, command_path="myo record")
 
 
+def _ble_source(args):
+    """The live source of ``myo record`` (a separate function so tests can substitute a fake)."""
+    from hsiopt.myo.ble import MyoBleSource
+
+    return MyoBleSource(address=args.address, name=args.name, scan_timeout=args.scan_timeout)
+
+
 def run_record(args) -> int:
     import threading
 
@@ -101,9 +108,7 @@ def run_record(args) -> int:
             "rates_hz": {"emg": EMG_RATE_HZ, "imu": IMU_RATE_HZ},
         }
     else:
-        from hsiopt.myo.ble import MyoBleSource
-
-        ble = MyoBleSource(address=args.address, name=args.name, scan_timeout=args.scan_timeout)
+        ble = _ble_source(args)
         try:
             ble.start()
         except DeviceError as exc:
