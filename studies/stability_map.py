@@ -1,0 +1,184 @@
+"""Theorem 1's sufficient gain bound vs the exact stable range of k_p (beyond the paper).
+
+On the paper's 50-agent triangle (vertices (0,0), (10,0), (5,8), area 40, scaled by s = 10 so the
+agent spacing is ~8.8 world units and the paper's radii nu in {10, 40, 150} are meaningful) this
+study sweeps the communication radius nu from the smallest connected disk graph to the complete
+graph and, for each graph and alpha, computes
+
+* Theorem 1's bound delta1 delta2 / 2 (with lambda2 of L^N and L^W), and
+* the exact largest stable k_p: spectral radius of the controller's system matrix with the FODAC
+  invariant eigenvalue removed below 1 (:func:`hsiopt.swarm.stability.kp_stability_scan`),
+
+plus the spectral radius as a function of k_p at the paper's radii.
+
+Files written into ``out_dir``:
+
+* ``bound_vs_exact.png`` + ``bound_vs_exact.csv`` -- k_p bound and exact k_p_max vs nu, per alpha;
+  also rho at the paper's gains (alpha = 0.15, k_p = 0.03) vs nu;
+* ``spectral_radius_vs_kp.png`` + ``spectral_radius_vs_kp.csv`` -- rho(k_p) at nu = 10, 40, 150;
+* ``summary.json`` -- the returned summary (format version 1).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+TRIANGLE = np.array([[0.0, 0.0], [10.0, 0.0], [5.0, 8.0]])
+N_AGENTS = 50
+SCALE = 10.0
+PAPER_ALPHA = 0.15
+PAPER_KP = 0.03
+PAPER_RADII = (10.0, 40.0, 150.0)
+
+
+def _write_csv(path: Path, header: list[str], rows: list[list]) -> None:
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        writer.writerows(rows)
+
+
+def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
+    """Run the study; returns a JSON-able summary (``seed`` is unused: the study is deterministic).
+
+    ``quick`` uses the paper's 3 radii, alpha = 0.15 only and coarse scans (a few seconds).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hsiopt.graphs.disk import disk_graph
+    from hsiopt.hid.formation import fill_polygon
+    from hsiopt.swarm.stability import (
+        kp_stability_scan,
+        spectral_radius,
+        spectral_radius_curve,
+        theorem_bound,
+    )
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    fill = fill_polygon(TRIANGLE, N_AGENTS)
+    positions = SCALE * fill.points
+    spacing = SCALE * fill.spacing
+
+    if quick:
+        radii = np.array([10.0, 40.0, 150.0])
+        alphas = (PAPER_ALPHA,)
+        scan_options = {"n_scan": 10, "tol": 1e-3}
+        kp_curve = np.linspace(0.05, 1.2, 8)
+    else:
+        radii = np.unique(np.concatenate([np.geomspace(9.0, 150.0, 14), PAPER_RADII]))
+        alphas = (0.05, PAPER_ALPHA, 0.5, 0.9)
+        scan_options = {"n_scan": 30, "tol": 1e-4}
+        kp_curve = np.linspace(0.01, 1.3, 60)
+
+    rows = []
+    other_alpha_radii = set(PAPER_RADII) | set(radii[::2])  # keeps the full run ~2 minutes
+    for radius in radii:
+        graph = disk_graph(positions, float(radius))
+        if not graph.is_connected:
+            continue
+        for alpha in alphas:
+            if alpha != PAPER_ALPHA and radius not in other_alpha_radii:
+                continue
+            tb = theorem_bound(graph, alpha)
+            scan = kp_stability_scan(graph, alpha, **scan_options)
+            rho_paper = spectral_radius(graph, alpha, PAPER_KP)
+            rows.append([alpha, float(radius), graph.n_edges, tb.lambda2_normalized,
+                         tb.lambda2_metropolis, tb.delta1, tb.delta2, tb.bound, scan.kp_max,
+                         rho_paper, scan.is_interval])
+    header = ["alpha", "radius", "edges", "lambda2_normalized", "lambda2_metropolis", "delta1",
+              "delta2", "theorem_bound", "kp_max_exact", "rho_at_kp_0.03", "stable_set_is_interval"]
+    _write_csv(out / "bound_vs_exact.csv", header, rows)
+    table = np.array([r[:10] for r in rows], dtype=float)
+
+    # rho(k_p) at the paper's radii, alpha = 0.15
+    curve_rows, curves = [], {}
+    for radius in PAPER_RADII:
+        graph = disk_graph(positions, radius)
+        rho = spectral_radius_curve(graph, PAPER_ALPHA, kp_curve)
+        curves[radius] = rho
+        curve_rows += [[radius, float(k), float(r)] for k, r in zip(kp_curve, rho)]
+    _write_csv(out / "spectral_radius_vs_kp.csv", ["radius", "kp", "spectral_radius"],
+               curve_rows)
+
+    # ------------------------------------------------------------------ figure 1
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, alpha in enumerate(alphas):
+        sel = table[:, 0] == alpha
+        ax1.plot(table[sel, 1], table[sel, 8], "-o", color=colors[k], ms=4,
+                 label=f"exact $k_p^{{max}}$, $\\alpha$={alpha}")
+        ax1.plot(table[sel, 1], table[sel, 7], "--s", color=colors[k], ms=3,
+                 label=f"Theorem 1 bound, $\\alpha$={alpha}")
+    ax1.axhline(PAPER_KP, color="k", lw=0.8, ls=":", label="paper's $k_p$ = 0.03")
+    ax1.set_xscale("log")
+    ax1.set_yscale("log")
+    ax1.set_xlabel(r"communication radius $\nu$ (world units)")
+    ax1.set_ylabel(r"$k_p$")
+    ax1.set_title(f"{N_AGENTS}-agent triangle, s = {SCALE:g} (spacing {spacing:.2f})")
+    ax1.legend(fontsize=7, ncol=1, loc="lower right")
+    ax1.grid(True, which="both", alpha=0.3)
+    sel = table[:, 0] == PAPER_ALPHA
+    ax2.plot(table[sel, 1], 1.0 - table[sel, 9], "-o", ms=4,
+             label=r"$1-\rho$ at $\alpha$=0.15, $k_p$=0.03")
+    ax2.plot(table[sel, 1], table[sel, 3], "--", label=r"$\lambda_2^N$")
+    ax2.plot(table[sel, 1], table[sel, 4], ":", label=r"$\lambda_2^W$")
+    ax2.set_xscale("log")
+    ax2.set_yscale("log")
+    ax2.set_xlabel(r"communication radius $\nu$")
+    ax2.set_title("convergence margin vs connectivity (Corollary 1)")
+    ax2.legend(fontsize=8)
+    ax2.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "bound_vs_exact.png", dpi=120)
+    plt.close(fig)
+
+    # ------------------------------------------------------------------ figure 2
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for k, radius in enumerate(PAPER_RADII):
+        ax.plot(kp_curve, curves[radius], color=colors[k], label=rf"$\nu$ = {radius:g}")
+        sel = (table[:, 0] == PAPER_ALPHA) & (table[:, 1] == radius)
+        if sel.any():
+            ax.axvline(table[sel, 8][0], color=colors[k], ls="--", lw=0.8)
+            ax.axvline(table[sel, 7][0], color=colors[k], ls=":", lw=0.8)
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_xlabel(r"$k_p$")
+    ax.set_ylabel(r"spectral radius $\rho$ (FODAC eigenvalue removed)")
+    ax.set_title(r"$\alpha$ = 0.15: exact $k_p^{max}$ (dashed) vs Theorem 1 bound (dotted)")
+    ax.legend()
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "spectral_radius_vs_kp.png", dpi=120)
+    plt.close(fig)
+
+    paper = table[table[:, 0] == PAPER_ALPHA]
+    summary = {
+        "format_version": 1,
+        "agents": N_AGENTS,
+        "scale": SCALE,
+        "spacing": spacing,
+        "alphas": list(alphas),
+        "radii": [float(r) for r in paper[:, 1]],
+        "theorem_bound_range_alpha_0.15": [float(paper[:, 7].min()), float(paper[:, 7].max())],
+        "kp_max_exact_range_alpha_0.15": [float(paper[:, 8].min()), float(paper[:, 8].max())],
+        "min_ratio_exact_over_bound": float(np.min(table[:, 8] / table[:, 7])),
+        "all_stable_sets_intervals": bool(all(r[10] for r in rows)),
+        "paper_gains_stable_everywhere": bool(np.all(paper[:, 9] < 1.0)),
+        "seed": seed,
+        "quick": quick,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+if __name__ == "__main__":
+    from studies._runner import run_module_main
+
+    run_module_main(main, "stability_map")
