@@ -159,9 +159,13 @@ def run_record(args) -> int:
     }
     if error is not None:
         payload["error"] = str(error)
-    text = _record_text(payload)
-    emit(args, payload, text)
-    return 2 if error is not None else 0
+    emit(args, payload, _record_text(payload))
+    if error is not None:
+        import sys
+
+        print(f"hsiopt myo record: error: {error} (recording kept)", file=sys.stderr)
+        return 2
+    return 0
 
 
 def _rate(value) -> str:

@@ -339,7 +339,7 @@ class Recorder:
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(values))):
             raise InputError("IMU samples must be finite")
         text = "".join(
-            f"{ti:.6f}," + ",".join(f"{v:.10g}" for v in row) + "\n"
+            f"{ti:.6f}," + ",".join(f"{v + 0.0:.10g}" for v in row) + "\n"
             for ti, row in zip(t.tolist(), values.tolist())
         )
         with self._lock:
