@@ -54,6 +54,9 @@ __all__ = [
     "decode_session",
     "decode_recording",
     "summarize_events",
+    "match_gesture_events",
+    "NoisyArmSource",
+    "tracing_demo",
 ]
 
 #: feature frame (d,) → gesture name
@@ -471,20 +474,29 @@ def decode_events(source, gestures=None, **options) -> list[PointerEvent]:
 
 
 def decode_recording(prefix, gestures=None, **options) -> DecodedSession:
-    """Decode a recording written by ``hsiopt myo record`` (read with :mod:`hsiopt.myo.replay`)
-    as fast as possible.
+    """Decode a recording (``hsiopt myo record`` output or a plain EMG CSV) as fast as possible.
 
     Parameters
     ----------
-    prefix : str or path
-        The recording's prefix (as given to ``hsiopt myo record``) or its EMG CSV.
+    prefix : str or path or Recording
+        The recording's prefix, one of its files, or a read
+        :class:`~hsiopt.myo.recording.Recording`.
     gestures : GestureHMM or callable or None
+        See :class:`IntentionDecoder`.
     **options
-        Passed to :class:`IntentionDecoder`.
-    """
-    from hsiopt.myo.replay import open_recording
+        Passed to :class:`IntentionDecoder`. Without ``arm``, an :class:`ArmDecoder` with the
+        recording's IMU period is used.
 
-    return decode_session(open_recording(prefix), gestures, **options)
+    Returns
+    -------
+    DecodedSession
+    """
+    from hsiopt.myo.replay import ReplaySource
+
+    source = ReplaySource(prefix, speed=None, emg_block=40, imu_block=10)
+    if options.get("arm") is None:
+        options["arm"] = ArmDecoder(sample_period=1.0 / source.recording.imu_rate)
+    return decode_session(source, gestures, **options)
 
 
 def summarize_events(events: Iterable[PointerEvent]) -> dict:
@@ -498,3 +510,174 @@ def summarize_events(events: Iterable[PointerEvent]) -> dict:
         elif e.kind == "scroll":
             counts["scroll_up" if e.step > 0 else "scroll_down"] += 1
     return counts
+
+
+# ----------------------------------------------------------------------------- scoring and demo
+
+
+def match_gesture_events(events: Iterable[PointerEvent], schedule, max_delay_s: float = 2.5) -> dict:
+    """Compare click/scroll events with the gestures a schedule prescribed.
+
+    Each non-rest schedule entry starting at ``t0`` is *detected* if an event of its gesture
+    occurs in ``[t0, min(t0 + max_delay_s, end of entry + 1 s)]``; every other click or scroll is
+    *spurious*.
+
+    Parameters
+    ----------
+    events : iterable of PointerEvent
+    schedule : sequence of (gesture, seconds)
+        What the user did, from t = 0 (the synthetic armband's ``gesture_schedule``).
+    max_delay_s : float
+        Longest accepted latency from gesture onset to event.
+
+    Returns
+    -------
+    dict
+        ``{"gestures", "detected", "missed", "spurious", "mean_latency_s"}``.
+    """
+    actions = [e for e in events if e.kind != "move"]
+    used = [False] * len(actions)
+    start = 0.0
+    detected = 0
+    total = 0
+    latencies = []
+    for gesture, duration in schedule:
+        end = start + float(duration)
+        if gesture != "rest":
+            total += 1
+            limit = min(start + max_delay_s, end + 1.0)
+            for i, e in enumerate(actions):
+                if not used[i] and e.gesture == gesture and start <= e.t <= limit:
+                    used[i] = True
+                    detected += 1
+                    latencies.append(e.t - start)
+                    break
+        start = end
+    return {
+        "gestures": total,
+        "detected": detected,
+        "missed": total - detected,
+        "spurious": int(len(actions) - sum(used)),
+        "mean_latency_s": float(np.mean(latencies)) if latencies else math.nan,
+    }
+
+
+class NoisyArmSource:
+    """Wrap a source so its IMU blocks come from :func:`~hsiopt.myo.arm_motion.simulate_arm_imu`
+    tracing a polygon with sensor noise (the EMG blocks pass through unchanged).
+
+    Parameters
+    ----------
+    source : ArmbandSource
+        E.g. a :class:`~hsiopt.myo.synthetic.SyntheticArmband` (its own IMU is replaced).
+    vertices : array_like, shape (k, 2)
+        Polygon traced by the fingertip (metres), from vertex 0 at t = 0, at ``speed``.
+    speed : float
+        m/s along the polygon.
+    r_arm : float
+        Pivot-to-fingertip distance, m.
+    seed : int, optional
+        Noise seed.
+    **noise
+        ``orientation_noise_deg``, ``gyro_noise_dps``, ``gyro_bias_dps``, ``accel_noise_g``,
+        ``yaw_drift_dps``, ``center_yaw``, ``center_pitch``, ``roll`` for ``simulate_arm_imu``.
+    """
+
+    def __init__(self, source, vertices, speed: float = 0.2, r_arm: float = 0.6, seed=None, **noise):
+        self.source = source
+        self.vertices = np.asarray(vertices, dtype=float)
+        self.speed = float(speed)
+        self.r_arm = float(r_arm)
+        self.noise = noise
+        self._rng = np.random.default_rng(seed)
+        self._emitted: list[ImuBlock] = []
+
+    def emitted_imu(self) -> ImuBlock:
+        """All IMU samples emitted so far, concatenated."""
+        from hsiopt.myo.samples import split_blocks
+
+        return split_blocks(self._emitted)[1]
+
+    def true_fingertip(self, t) -> np.ndarray:
+        """Fingertip position (m) at times ``t``, shape (n, 2)."""
+        from hsiopt.myo.arm_motion import point_on_polygon
+
+        return point_on_polygon(self.vertices, self.speed * np.asarray(t, dtype=float))
+
+    def blocks(self) -> Iterator[EmgBlock | ImuBlock]:
+        from hsiopt.myo.arm_motion import simulate_arm_imu
+
+        for block in self.source.blocks():
+            if isinstance(block, ImuBlock):
+                q, a, g = simulate_arm_imu(block.t, self.vertices, self.r_arm, path_kind="polygon",
+                                           speed=self.speed, seed=self._rng, **self.noise)
+                out = ImuBlock(t=block.t, quaternion=q, accel=a, gyro=g)
+                self._emitted.append(out)
+                yield out
+            else:
+                yield block
+
+
+def tracing_demo(
+    seconds: float = 30.0,
+    seed: int = 0,
+    *,
+    radius: float = 0.15,
+    speed: float = 0.2,
+    orientation_noise_deg: float = 1.0,
+    gyro_noise_dps: float = 1.0,
+) -> dict:
+    """The synthetic end-to-end demo behind ``hsiopt pointer demo``.
+
+    A synthetic user calibrates the gesture HMM (1 min protocol), then traces a pentagon of
+    circumradius ``radius`` at ``speed`` with noisy IMU while making random gestures; the
+    intention decoder turns it into pointer events.
+
+    Returns
+    -------
+    dict
+        ``events`` (counts), ``gesture_match`` (:func:`match_gesture_events`), ``tracking``
+        (RMS and max pointer error in m and relative to the radius, raw-measurement RMS for
+        comparison), ``seconds``, ``seed``, ``first_events`` (up to 10 click/scroll events).
+    """
+    from hsiopt.myo.arm_motion import fingertip_from_orientation, pentagon
+    from hsiopt.myo.gestures import GestureHMM
+    from hsiopt.myo.samples import split_blocks
+    from hsiopt.myo.synthetic import SyntheticArmband, calibration_schedule
+
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise InputError(f"seconds must be > 0, got {seconds!r}")
+    rng = np.random.default_rng(seed)
+    seeds = rng.integers(0, 2**31 - 1, size=3)
+    calibration = SyntheticArmband(seed=int(seeds[0]), gesture_schedule=calibration_schedule())
+    emg, _ = split_blocks(calibration.blocks())
+    model = GestureHMM().fit_calibration(emg.emg)
+    live = SyntheticArmband(seed=int(seeds[1]), seconds=float(seconds), session=calibration.session)
+    vertices = pentagon(radius)
+    source = NoisyArmSource(live, vertices, speed=speed, seed=int(seeds[2]),
+                            orientation_noise_deg=orientation_noise_deg, gyro_noise_dps=gyro_noise_dps)
+    arm = ArmDecoder(center=None, orientation_noise_deg=orientation_noise_deg,
+                     gyro_noise_dps=gyro_noise_dps)
+    session = decode_session(source, model, arm=arm)
+    truth = source.true_fingertip(session.track[:, 0])
+    err = np.linalg.norm(arm.mapping.to_fingertip(session.track[:, 1:]) - truth, axis=1)
+    imu = source.emitted_imu()
+    raw = np.linalg.norm(fingertip_from_orientation(imu.quaternion, arm.r_arm)
+                         - source.true_fingertip(imu.t), axis=1)
+    actions = [e for e in session.events if e.kind != "move"]
+    rms = float(np.sqrt(np.mean(err**2))) if err.size else math.nan
+    return {
+        "seconds": float(seconds),
+        "seed": int(seed),
+        "events": summarize_events(session.events),
+        "gesture_match": match_gesture_events(session.events, live.gesture_schedule),
+        "tracking": {
+            "rms_error_m": rms,
+            "max_error_m": float(err.max()) if err.size else math.nan,
+            "rms_error_relative": rms / radius,
+            "raw_rms_error_m": float(np.sqrt(np.mean(raw**2))) if raw.size else math.nan,
+            "radius_m": float(radius),
+            "imu_samples": int(session.track.shape[0]),
+        },
+        "first_events": [e.to_dict() for e in actions[:10]],
+    }

@@ -1,0 +1,159 @@
+"""``hsiopt pointer ...``: armband → pointer events (clicks, scrolls, moves), from a recording or a demo."""
+
+from __future__ import annotations
+
+import argparse
+
+from hsiopt.cli._common import (
+    CliParser,
+    add_json_flag,
+    emit,
+    nonnegative_float,
+    positive_float,
+    positive_int,
+)
+
+
+def _add_decoder_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--r-arm", type=positive_float, default=0.6,
+                        help="armband-to-fingertip distance, m (0.6)")
+    parser.add_argument("--center", choices=("first", "zero"), default="first",
+                        help="neutral pointing direction: the first IMU sample's (default) or "
+                             "yaw = pitch = 0")
+    parser.add_argument("--orientation-noise", type=positive_float, default=1.0, metavar="DEG",
+                        help="orientation noise std of the Kalman model, degrees (1)")
+    parser.add_argument("--gyro-noise", type=positive_float, default=1.0, metavar="DPS",
+                        help="gyro noise std of the Kalman model, deg/s (1)")
+    parser.add_argument("--onset-frames", type=positive_int, default=2,
+                        help="frames a gesture must persist to fire (2 = 0.4 s at 5 frames/s)")
+    parser.add_argument("--release-frames", type=positive_int, default=2,
+                        help="frames without the gesture before it can fire again (2)")
+    parser.add_argument("--threshold", type=float, default=None,
+                        help="posterior below which a frame counts as rest (none)")
+
+
+def register(subparsers) -> None:
+    group = subparsers.add_parser(
+        "pointer",
+        help="armband to pointer events: decode a recording, or run the synthetic demo",
+        description=(
+            "Intention decoder: EMG features -> HMM gestures -> clicks/scrolls (fist = left click, "
+            "spread = right click, wave up/down = scroll up/down) and IMU -> Kalman filter -> "
+            "pointer moves, as one time-ordered event stream."
+        ),
+    )
+    group.set_defaults(group_parser=group, command_path="pointer")
+    sub = group.add_subparsers(dest="pointer_command", metavar="SUBCOMMAND", parser_class=CliParser)
+
+    decode = sub.add_parser(
+        "decode",
+        help="pointer events from a recording with a trained gesture model",
+        description=(
+            "Replays RECORDING (an 'hsiopt myo record' prefix, one of its files, or a plain EMG "
+            "CSV) as fast as possible through the decoder. --json prints {\"events\": [{\"t\", "
+            "\"kind\", \"x\", \"y\", \"button\", \"step\", \"gesture\"}, ...], \"summary\", ...}; "
+            "x, y are metres of fingertip travel from the neutral direction (null before the "
+            "first IMU sample)."
+        ),
+    )
+    decode.add_argument("model", metavar="MODEL.json", help="model written by 'hsiopt gestures train'")
+    decode.add_argument("recording", metavar="RECORDING_PREFIX", help="recording to decode")
+    _add_decoder_options(decode)
+    decode.add_argument("--no-moves", action="store_true",
+                        help="leave move events out of the output (clicks and scrolls only)")
+    decode.add_argument("--min-move", type=nonnegative_float, default=0.0, metavar="M",
+                        help="emit a move only after the pointer moved this far, m (0: every IMU sample)")
+    add_json_flag(decode)
+    decode.set_defaults(handler=run_decode, command_path="pointer decode")
+
+    demo = sub.add_parser(
+        "demo",
+        help="synthetic armband tracing a pentagon: events summary and tracking error",
+        description=(
+            "Calibrates the gesture HMM on a synthetic 1-minute protocol, then decodes a synthetic "
+            "user who traces a pentagon (noisy IMU) while making random gestures."
+        ),
+    )
+    demo.add_argument("--seconds", type=positive_float, default=30.0,
+                      help="length of the live session, s (30)")
+    demo.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    demo.add_argument("--radius", type=positive_float, default=0.15,
+                      help="pentagon circumradius, m (0.15)")
+    demo.add_argument("--speed", type=positive_float, default=0.2, help="tracing speed, m/s (0.2)")
+    add_json_flag(demo)
+    demo.set_defaults(handler=run_demo, command_path="pointer demo")
+
+
+def _format_event(e) -> str:
+    what = {"click": f"{e.button} click", "scroll": "scroll up" if e.step > 0 else "scroll down"}
+    return f"{e.t:8.3f} s  {what.get(e.kind, e.kind):12s} at ({e.x:+.3f}, {e.y:+.3f})  [{e.gesture}]"
+
+
+def run_decode(args: argparse.Namespace) -> int:
+    from hsiopt.errors import InputError
+    from hsiopt.myo.events import GestureEventMapper
+    from hsiopt.myo.gestures import load_model
+    from hsiopt.myo.kalman import ArmDecoder
+    from hsiopt.myo.pipeline import decode_recording, summarize_events
+    from hsiopt.myo.replay import ReplaySource
+
+    if args.threshold is not None and not (0.0 <= args.threshold <= 1.0):
+        raise InputError(f"--threshold must be in [0, 1], got {args.threshold}")
+    model = load_model(args.model)
+    source = ReplaySource(args.recording, speed=None, rate=model.settings.rate)
+    recording = source.recording
+    if len(recording.emg) < model.settings.window_samples:
+        raise InputError(
+            f"{args.recording}: too short: {len(recording.emg)} EMG samples, one "
+            f"{model.settings.window_s:g} s window needs {model.settings.window_samples}"
+        )
+    arm = ArmDecoder(
+        r_arm=args.r_arm,
+        sample_period=1.0 / recording.imu_rate,
+        orientation_noise_deg=args.orientation_noise,
+        gyro_noise_dps=args.gyro_noise,
+        center="first" if args.center == "first" else None,
+    )
+    mapper = GestureEventMapper(onset_frames=args.onset_frames, release_frames=args.release_frames)
+    session = decode_recording(recording, model, arm=arm, mapper=mapper, threshold=args.threshold,
+                               min_move=args.min_move)
+    events = session.events
+    summary = summarize_events(events)
+    shown = [e for e in events if not (args.no_moves and e.kind == "move")]
+    payload = {
+        "recording": str(args.recording),
+        "duration_s": recording.duration,
+        "emg_samples": len(recording.emg),
+        "imu_samples": len(recording.imu),
+        "frames": len(session.frames),
+        "summary": summary,
+        "decoder": {**arm.config(), **mapper.config(), "threshold": args.threshold},
+        "events": [e.to_dict() for e in shown],
+    }
+    lines = [
+        f"{recording.duration:.1f} s: {len(recording.emg)} EMG samples, {len(recording.imu)} IMU samples, "
+        f"{len(session.frames)} gesture frames",
+        "events: " + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in summary.items()),
+    ]
+    if len(recording.imu) == 0:
+        lines.append("no IMU in this recording: clicks and scrolls carry no position")
+    lines += [_format_event(e) for e in events if e.kind != "move"]
+    return emit(args, payload, "\n".join(lines))
+
+
+def run_demo(args: argparse.Namespace) -> int:
+    from hsiopt.myo.pipeline import tracing_demo
+
+    result = tracing_demo(args.seconds, args.seed, radius=args.radius, speed=args.speed)
+    tr, gm, ev = result["tracking"], result["gesture_match"], result["events"]
+    lines = [
+        f"synthetic user, {result['seconds']:g} s, tracing a pentagon of radius {tr['radius_m']:g} m "
+        f"(seed {result['seed']})",
+        f"pointer tracking: RMS error {1000 * tr['rms_error_m']:.1f} mm "
+        f"({100 * tr['rms_error_relative']:.1f} % of the radius; raw orientation "
+        f"{1000 * tr['raw_rms_error_m']:.1f} mm), max {1000 * tr['max_error_m']:.1f} mm",
+        f"gestures: {gm['detected']}/{gm['gestures']} detected, {gm['spurious']} spurious, "
+        f"mean latency {gm['mean_latency_s']:.2f} s",
+        "events: " + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in ev.items()),
+    ]
+    return emit(args, result, "\n".join(lines))
