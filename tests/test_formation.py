@@ -57,7 +57,7 @@ def assert_valid_fill(fill: FormationFill, vertices, m: int) -> None:
 
 
 def brute_force_count(vertices, anchor, spacing, phase) -> int:
-    """Lattice points anchor + h (j + phase) in the closed polygon, by enumerating the bounding box."""
+    """Lattice points anchor + h (j + phase) in the open polygon, by enumerating the bounding box."""
     v = np.asarray(vertices, dtype=float)
     lo, hi = v.min(axis=0), v.max(axis=0)
     j0 = np.floor((lo - anchor) / spacing - phase).astype(int) - 1
@@ -65,7 +65,7 @@ def brute_force_count(vertices, anchor, spacing, phase) -> int:
     jx, jy = np.meshgrid(np.arange(j0[0], j1[0] + 1), np.arange(j0[1], j1[1] + 1))
     x = anchor[0] + spacing * (jx.ravel() + phase[0])
     y = anchor[1] + spacing * (jy.ravel() + phase[1])
-    return int(np.count_nonzero(shapely.intersects_xy(Polygon(v), x, y)))
+    return int(np.count_nonzero(shapely.contains_xy(Polygon(v), x, y)))
 
 
 def lattice_bound(vertices, spacing) -> float:
@@ -218,7 +218,7 @@ def _grid_points(vertices, fill):
     jx, jy = np.meshgrid(np.arange(j0[0], j1[0] + 1), np.arange(j0[1], j1[1] + 1))
     x = fill.anchor[0] + fill.spacing * (jx.ravel() + fill.phase[0])
     y = fill.anchor[1] + fill.spacing * (jy.ravel() + fill.phase[1])
-    inside = shapely.intersects_xy(Polygon(v), x, y)
+    inside = shapely.contains_xy(Polygon(v), x, y)
     return inside.sum(), np.column_stack([x[inside], y[inside]])
 
 

@@ -288,8 +288,8 @@ class FormationFill:
     phase : ndarray, shape (2,)
         Grid phase in units of the spacing: grid points are ``anchor + spacing * (j + phase)``.
     anchor : ndarray, shape (2,)
-        Grid anchor: the polygon's centroid if it lies in the polygon, else shapely's
-        ``representative_point`` (always inside).
+        Grid anchor: the polygon's centroid if it lies inside (not within 1e-6 x extent of the
+        boundary), else shapely's ``representative_point`` (an interior point).
     """
 
     points: np.ndarray
@@ -343,8 +343,10 @@ class _GridCounter:
     pair into inside intervals. A point further than an error margin from every crossing is
     classified by the intervals alone; the few points within the margin, and every point of a row
     that passes within rounding distance of a vertex, are classified by shapely's robust
-    ``intersects_xy`` (points on the boundary count as inside). The result equals shapely's
-    ``covers`` on every grid point, at the cost of O(rows + crossings) numpy work.
+    ``contains_xy`` plus a distance check: a point counts as inside only if it lies in the open
+    interior at distance > ``boundary_tol`` (16 eps max|coordinate|) from the boundary. Points on or
+    within rounding distance of the boundary are outside, so every slot stays strictly inside after
+    the round trip ``points + offset``. Cost O(rows + crossings) numpy work per count.
     """
 
     def __init__(self, vertices: np.ndarray, anchor: np.ndarray):
@@ -353,7 +355,9 @@ class _GridCounter:
 
         self.polygon = Polygon(vertices)
         shapely.prepare(self.polygon)
-        self._intersects_xy = shapely.intersects_xy
+        self._shapely = shapely
+        self.ring = self.polygon.exterior
+        shapely.prepare(self.ring)
         self.vertices = vertices
         self.anchor = anchor
         a = vertices
@@ -365,6 +369,7 @@ class _GridCounter:
         self.base_tol = 1e-9 * extent
         self.round_tol = 64.0 * _EPS * scale
         self.row_tol = self.base_tol + self.round_tol
+        self.boundary_tol = 16.0 * _EPS * scale  # < round_tol: "certain" points are farther away
         sloped = a[:, 1] != b[:, 1]  # horizontal edges lie on vertex rows only
         a, b = a[sloped], b[sloped]
         self.ex1, self.ey1 = a[:, 0], a[:, 1]
@@ -387,6 +392,15 @@ class _GridCounter:
         first = np.ceil((lo - origin) / h - phase)
         last = np.floor((hi - origin) / h - phase)
         return first.astype(np.int64), last.astype(np.int64)
+
+    def _strictly_inside(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """In the open polygon and farther than ``boundary_tol`` from its boundary (shapely)."""
+        inside = self._shapely.contains_xy(self.polygon, x, y)
+        if inside.any():
+            idx = np.flatnonzero(inside)
+            points = self._shapely.points(x[idx], y[idx])
+            inside[idx] = ~self._shapely.dwithin(self.ring, points, self.boundary_tol)
+        return inside
 
     def evaluate(self, h: float, phase, materialise: bool = False):
         """Count the grid points in the polygon; with ``materialise`` also return them.
@@ -474,7 +488,7 @@ class _GridCounter:
             amb_j = key % span + jmin
             ax = self._x(amb_j, h, phase)
             ay = row_y[amb_row]
-            inside = self._intersects_xy(self.polygon, ax, ay)
+            inside = self._strictly_inside(ax, ay)
             amb_row, amb_j = amb_row[inside], amb_j[inside]
         count = count_certain + int(amb_j.size)
         if not materialise:
@@ -492,13 +506,15 @@ class _GridCounter:
 
 
 def _anchor_point(vertices: np.ndarray) -> np.ndarray:
-    """Centroid of the polygon if it lies in it (closed), else shapely's representative point."""
+    """Centroid if it lies inside (not within 1e-6 extent of the boundary), else shapely's
+    representative point (an interior point)."""
     import shapely
     from shapely.geometry import Polygon
 
     polygon = Polygon(vertices)
     c = polygon.centroid
-    if shapely.intersects_xy(polygon, c.x, c.y):
+    extent = float(np.max(np.ptp(vertices, axis=0)))
+    if shapely.contains_xy(polygon, c.x, c.y) and polygon.exterior.distance(c) > 1e-6 * extent:
         return np.array([c.x, c.y])
     r = polygon.representative_point()
     return np.array([r.x, r.y])
@@ -534,11 +550,13 @@ def fill_polygon(
     Algorithm (deterministic for given input):
 
     * Grid: ``anchor + h * (j + phase)`` for integer pairs j; the anchor is the polygon's centroid
-      if it lies in the closed polygon, otherwise shapely's ``representative_point`` (inside).
+      if it lies inside, otherwise shapely's ``representative_point`` (an interior point).
       With phase (0, 0) a grid point sits on the anchor, so ``N(h) = 1`` for large h and M = 1 always
       has an exact fit.
-    * Inside means the *closed* polygon: a grid point exactly on an edge or vertex counts as inside
-      (shapely ``covers``/``intersects_xy``; :class:`_GridCounter` reproduces it exactly).
+    * Inside means the *open* interior: a grid point exactly on an edge or vertex, or within
+      ``16 eps max|coordinate|`` of the boundary, does not count (shapely ``contains_xy`` plus a
+      distance check). So every slot is strictly inside and stays inside after rounding
+      (``raw_points = points + offset`` is still covered by the polygon).
     * For each phase of :data:`GRID_PHASES` in order (while fewer than ``max_evaluations`` counts
       have been made): bracket ``[lo, hi]`` around ``h0`` with
       ``N(lo) >= M > N(hi)`` (grow/shrink by 1.25), then bisect (at most ``max_bisections`` steps,
