@@ -85,6 +85,8 @@ class PlanStep:
         mode of the current formation, i.e. the mode the swarm is assumed to start in).
     mode_costs : ndarray, shape (m,)
         J_CON + J_COM of every mode on this formation; ``inf`` where the graph is disconnected.
+    outline_offset : ndarray, shape (2,)
+        Where the centre of z lies in the polygon's coordinates (see :attr:`outline`).
     """
 
     l: int
@@ -92,6 +94,17 @@ class PlanStep:
     formation: np.ndarray
     mode: int
     mode_costs: np.ndarray
+    outline_offset: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+    @property
+    def outline(self) -> np.ndarray:
+        """The polygon S(l) placed in the world like the agents, shape (V, 2).
+
+        ``c + s R(theta) (S - offset)`` where ``offset`` is the mean of the fill's raw points in
+        the polygon's coordinates (the fill centres z by that mean).
+        """
+        return self.state.centroid + self.state.scale * (
+            self.state.vertices - self.outline_offset) @ rotation_matrix(self.state.theta).T
 
     @property
     def positions(self) -> np.ndarray:
@@ -260,7 +273,8 @@ def assign_slots(previous, slots, metric: str = "distance") -> np.ndarray:
     return order
 
 
-def intermediate_formations(states, n_agents: int, metric: str = "distance") -> list[np.ndarray]:
+def intermediate_formations(states, n_agents: int, metric: str = "distance",
+                            with_offsets: bool = False):
     """Fill every S(l) with M agents and chain the slot assignments by minimum travel.
 
     Parameters
@@ -272,25 +286,32 @@ def intermediate_formations(states, n_agents: int, metric: str = "distance") -> 
     metric : {"distance", "squared"}
         See :func:`assign_slots`.
 
+    with_offsets : bool
+        Also return, per step, the mean of the raw fill points in the polygon's coordinates.
+
     Returns
     -------
     list of ndarray, shape (M, 2) each
         z(0..N), centred; row i of z(l) is agent i's slot at step l.
+    offsets : list of ndarray, shape (2,) each
+        Only with ``with_offsets``.
     """
     from hsiopt.hid.formation import fill_polygon
 
-    formations = []
+    formations, offsets = [], []
     previous_world = None
     for state in states:
-        z = np.asarray(fill_polygon(state.vertices, n_agents).points, dtype=float)
-        z = z - z.mean(axis=0)
+        fill = fill_polygon(state.vertices, n_agents)
+        raw = np.asarray(fill.points, dtype=float) + np.asarray(fill.offset, dtype=float)
+        offsets.append(raw.mean(axis=0))
+        z = raw - offsets[-1]
         world = state.centroid + state.scale * z @ rotation_matrix(state.theta).T
         if previous_world is not None:
             order = assign_slots(previous_world, world, metric)
             z, world = z[order], world[order]
         formations.append(z)
         previous_world = world
-    return formations
+    return (formations, offsets) if with_offsets else formations
 
 
 # --------------------------------------------------------------------------- mode selection
@@ -480,7 +501,8 @@ def plan_formation(
         raise InputError("kappa must be three finite positive numbers [k1, k2, k3]")
 
     match, hid, _ = _hid_with_valid_shapes(current, desired, horizon, Q, R, Qf, A, B, hid_method)
-    formations = intermediate_formations(hid.states, int(n_agents), assignment)
+    formations, offsets = intermediate_formations(hid.states, int(n_agents), assignment,
+                                                  with_offsets=True)
     costs = np.array([
         operating_costs(z * state.scale, radii, kappa) for state, z in zip(hid.states, formations)
     ])
@@ -505,9 +527,10 @@ def plan_formation(
         raise SolverError("the plan uses an infeasible mode")
     start_costs = costs[0]
     start_mode = int(np.argmin(start_costs)) if np.isfinite(start_costs).any() else int(modes[0])
-    steps = [PlanStep(0, states[0], formations[0], start_mode, costs[0])]
+    steps = [PlanStep(0, states[0], formations[0], start_mode, costs[0], offsets[0])]
     for l in range(1, len(states)):
-        steps.append(PlanStep(l, states[l], formations[l], int(modes[l - 1]), costs[l]))
+        steps.append(PlanStep(l, states[l], formations[l], int(modes[l - 1]), costs[l],
+                              offsets[l]))
     return Plan(steps=steps, radii=radii, kappa=kappa, planner=planner, hid_cost=float(hid_cost),
                 operating_cost=operating, match=match, hid=hid, details=details)
 

@@ -1,0 +1,285 @@
+"""The paper's planner figures: HID illustration and Fig. 'sim_results' (plan, switching cost, e^f, e^c).
+
+Paper, Section "DSLQR Formulation": 50 agents, a triangle of area 40 (vertices (0,0), (10,0),
+(5,8)) at scale 1 grows into a larger quadrilateral rotated by theta^d = 50 deg at s^d = 11.6,
+N = 8, radii {10, 40, 150}, kappa = (1e6, 0.05, 2e4), A = B = Q = I, R = 100 I, Q_f = 1500 I,
+alpha = 0.15, k_p = 0.03 (``examples/scenario_paper.json``). The paper's HID figure: a 5-gon becomes a
+rotated, translated 4-gon over N = 10 steps with the same weights.
+
+Files written into ``out_dir``:
+
+* ``hid_illustration.png`` + ``hid_illustration.json`` -- the 5-gon -> 4-gon HID trajectory
+  (polygon outlines in the world frame, l = 0..10);
+* ``planning_execution.png`` + ``plan.json`` -- intermediate shapes S(l) with the agents' slots at
+  every goal, coloured by the chosen mode, and the executed positions at the end of each goal;
+  ``planning_steps.png`` shows the same one goal per panel;
+* ``switching_cost.png`` + ``switching_cost.csv`` -- J_CON + J_COM of every mode at every step
+  (empty where the graph is disconnected) and the chosen mode (sequential and joint planners);
+* ``errors.png`` + ``errors.csv`` -- e^f(t) and e^c(t) over the whole execution, goal boundaries
+  marked;
+* ``planner_comparison.png`` + ``planner_comparison.csv`` -- scale paths and the cost table of
+  the sequential (paper) and joint planners;
+* ``summary.json`` -- the returned summary (format version 1).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+PENTAGON = np.array([[0.0, 0.0], [4.0, -1.0], [6.0, 2.0], [3.0, 5.0], [-0.5, 3.0]])
+RECTANGLE = np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 6.0], [0.0, 6.0]])
+
+
+def _write_csv(path: Path, header, rows) -> None:
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        writer.writerows(rows)
+
+
+def _fmt(value):
+    return "" if value is None or not np.isfinite(value) else repr(float(value))
+
+
+def _paper_scenario(quick: bool):
+    from hsiopt.scenario import load_scenario, scenario_from_dict
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "scenario_paper.json"
+    scenario = load_scenario(path)
+    if quick:
+        data = scenario.to_dict()
+        data.update({"agents": 20, "horizon": 4, "steps_per_goal": 40, "scale_grid": 30})
+        scenario = scenario_from_dict(data, source="quick paper scenario")
+    return scenario
+
+
+def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
+    """Run the study; returns a JSON-able summary.
+
+    ``seed`` is recorded but unused (the study is deterministic: the agents start exactly in the
+    current formation). ``quick`` uses 20 agents, N = 4 and 40 controller steps per goal.
+    """
+    from dataclasses import replace
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hsiopt.hid.dynamics import HIDState, hid_trajectory
+    from hsiopt.hid.shapes import match_polygons
+    from hsiopt.interpreter import execute_plan
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    summary: dict = {"format_version": 1, "study": "paper_planner", "seed": seed, "quick": quick}
+
+    # ---------------------------------------------------------------- HID illustration (N = 10)
+    match = match_polygons(PENTAGON, RECTANGLE)
+    start = HIDState(match.source, 1.0, np.radians(-20.0), [0.0, 0.0])
+    goal = HIDState(match.target, 1.3, np.radians(35.0), [14.0, 6.0])
+    hid = hid_trajectory(start, goal, 10, Q=1.0, R=100.0, Qf=1500.0)
+
+    def world(state):
+        c, s = np.cos(state.theta), np.sin(state.theta)
+        rot = np.array([[c, -s], [s, c]])
+        return state.centroid + state.scale * state.vertices @ rot.T
+
+    outlines = [world(h) for h in hid.states]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    colours = plt.cm.viridis(np.linspace(0, 1, len(outlines)))
+    for l, (poly, colour) in enumerate(zip(outlines, colours)):
+        closed = np.vstack([poly, poly[:1]])
+        ax.plot(closed[:, 0], closed[:, 1], color=colour, lw=2.2 if l in (0, 10) else 1.0)
+        ax.plot(*poly[0], "o", color=colour, ms=3)
+        ax.annotate(f"{l}", poly.mean(axis=0), color=colour, fontsize=8, ha="center")
+    ax.set_aspect("equal")
+    ax.set_title("HID: 5-gon (l=0) to rotated, translated 4-gon (l=10); Q=I, R=100I, Qf=1500I")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    fig.tight_layout()
+    fig.savefig(out / "hid_illustration.png", dpi=130)
+    plt.close(fig)
+    (out / "hid_illustration.json").write_text(json.dumps({
+        "format_version": 1,
+        "weights": {"Q": 1.0, "R": 100.0, "Qf": 1500.0},
+        "shift": match.shift,
+        "steps": [{"l": l, "scale": h.scale, "theta_deg": float(np.degrees(h.theta)),
+                   "centroid": h.centroid.tolist(), "outline": poly.tolist()}
+                  for l, (h, poly) in enumerate(zip(hid.states, outlines))],
+    }, indent=1))
+    summary["hid_illustration"] = {"horizon": 10, "vertex_shift": match.shift,
+                                   "final_scale": hid.states[-1].scale}
+
+    # ---------------------------------------------------------------- the paper's case
+    scenario = _paper_scenario(quick)
+    seq = scenario.plan()
+    joint = replace(scenario, planner="joint").plan()
+    result = execute_plan(seq, alpha=scenario.alpha, kp=scenario.kp,
+                          steps_per_goal=scenario.steps_per_goal,
+                          record_every=scenario.record_every)
+    N = seq.horizon
+    T = scenario.steps_per_goal
+    radii = seq.radii
+    mode_colours = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"]
+
+    # planning and execution
+    fig, ax = plt.subplots(figsize=(9, 6))
+    ends = {int(k): i for i, k in enumerate(result.position_steps)}
+    for step in seq.steps:
+        colour = mode_colours[step.mode % len(mode_colours)]
+        poly = np.vstack([step.outline, step.outline[:1]])
+        ax.plot(poly[:, 0], poly[:, 1], color=colour, lw=1.2)
+        pos = step.positions
+        ax.plot(pos[:, 0], pos[:, 1], ".", color=colour, ms=3)
+        ax.annotate(f"l={step.l}", step.state.centroid, fontsize=7, ha="center")
+        if step.l >= 1 and step.l * T in ends:
+            executed = result.positions[ends[step.l * T]]
+            ax.plot(executed[:, 0], executed[:, 1], "o", mfc="none", mec="red", ms=4, mew=0.6)
+    for i, nu in enumerate(radii):
+        ax.plot([], [], "-", color=mode_colours[i % len(mode_colours)], label=f"mode {i + 1}: nu={nu:g}")
+    ax.plot([], [], "o", mfc="none", mec="red", label="executed (end of goal)")
+    ax.set_aspect("equal")
+    ax.legend(fontsize=8, loc="upper left")
+    ax.set_title(f"Planning and execution: M={scenario.agents}, N={N}, "
+                 f"modes {(seq.modes + 1).tolist()} (1-based)")
+    fig.tight_layout()
+    fig.savefig(out / "planning_execution.png", dpi=130)
+    plt.close(fig)
+
+    # the same, one panel per goal (the paper's row of intermediate shapes)
+    cols = min(N + 1, 5)
+    rows_n = int(np.ceil((N + 1) / cols))
+    fig, axes = plt.subplots(rows_n, cols, figsize=(2.6 * cols, 2.6 * rows_n), squeeze=False)
+    for axis in axes.ravel():
+        axis.set_axis_off()
+    for step, axis in zip(seq.steps, axes.ravel()):
+        colour = mode_colours[step.mode % len(mode_colours)]
+        poly = np.vstack([step.outline, step.outline[:1]])
+        axis.plot(poly[:, 0], poly[:, 1], color=colour, lw=1.2)
+        pos = step.positions
+        axis.plot(pos[:, 0], pos[:, 1], ".", color=colour, ms=3)
+        if step.l >= 1 and step.l * T in ends:
+            executed = result.positions[ends[step.l * T]]
+            axis.plot(executed[:, 0], executed[:, 1], "o", mfc="none", mec="red", ms=3, mew=0.5)
+        axis.set_aspect("equal")
+        axis.set_title(f"l={step.l}  s={step.state.scale:.2f}  "
+                       f"th={np.degrees(step.state.theta):.0f}deg  nu={radii[step.mode]:g}",
+                       fontsize=7)
+    fig.suptitle("Intermediate goals v^s(l) (dots: slots; red circles: executed positions)",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "planning_steps.png", dpi=130)
+    plt.close(fig)
+    (out / "plan.json").write_text(json.dumps({"format_version": 1, "sequential": seq.to_dict(),
+                                               "joint": joint.to_dict()}, allow_nan=False))
+
+    # switching cost
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    steps_l = np.arange(1, N + 1)
+    costs = seq.mode_costs[1:]
+    for i, nu in enumerate(radii):
+        colour = mode_colours[i % len(mode_colours)]
+        values = np.where(np.isfinite(costs[:, i]), costs[:, i], np.nan)
+        ax.plot(steps_l, values, "-o", color=colour, ms=4, label=f"mode {i + 1} (nu={nu:g})")
+        infeasible = ~np.isfinite(costs[:, i])
+        if infeasible.any():
+            top = np.nanmax(np.where(np.isfinite(costs), costs, np.nan))
+            ax.plot(steps_l[infeasible], np.full(infeasible.sum(), top), "x", color=colour, ms=8)
+    chosen = costs[np.arange(N), seq.modes]
+    ax.plot(steps_l, chosen, "s", mfc="none", mec="k", ms=11, label="chosen (sequential)")
+    jcosts = joint.mode_costs[1:]
+    ax.plot(steps_l, jcosts[np.arange(N), joint.modes], "D", mfc="none", mec="m", ms=8,
+            label="chosen (joint planner, its own scales)")
+    ax.set_ylabel("J_CON + J_COM")
+    ax.set_title("Switching cost per mode (x = disconnected, infeasible)")
+    ax.legend(fontsize=8)
+    finite = np.where(np.isfinite(costs), costs, np.nan)
+    excess = finite - np.nanmin(finite, axis=1, keepdims=True)
+    for i, nu in enumerate(radii):
+        colour = mode_colours[i % len(mode_colours)]
+        ax2.plot(steps_l, excess[:, i] + 1.0, "-o", color=colour, ms=4, label=f"nu={nu:g}")
+    ax2.plot(steps_l, excess[np.arange(N), seq.modes] + 1.0, "s", mfc="none", mec="k", ms=11)
+    ax2.set_yscale("log")
+    ax2.set_xlabel("step l")
+    ax2.set_ylabel("1 + (J - cheapest J at step l)")
+    ax2.set_title("Excess over the cheapest feasible mode (log scale)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "switching_cost.png", dpi=130)
+    plt.close(fig)
+    rows = []
+    for l in range(N + 1):
+        rows.append([l, seq.steps[l].state.scale] + [_fmt(c) for c in seq.mode_costs[l]]
+                    + [seq.steps[l].mode, joint.steps[l].state.scale]
+                    + [_fmt(c) for c in joint.mode_costs[l]] + [joint.steps[l].mode])
+    header = (["l", "seq_scale"] + [f"seq_J_nu{nu:g}" for nu in radii] + ["seq_mode", "joint_scale"]
+              + [f"joint_J_nu{nu:g}" for nu in radii] + ["joint_mode"])
+    _write_csv(out / "switching_cost.csv", header, rows)
+
+    # errors over the whole execution
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    axes[0].plot(result.time, result.formation_error, lw=1)
+    axes[1].plot(result.time, result.centroid_error, lw=1, color="tab:red")
+    for axis, label in zip(axes, ("e^f(t)", "e^c(t)")):
+        for l in range(1, N):
+            axis.axvline(l * T, color="0.8", lw=0.6)
+        axis.set_ylabel(label)
+        axis.set_yscale("log")
+    axes[1].set_xlabel(f"controller step t (goal boundaries every {T} steps)")
+    axes[0].set_title("Formation and centroid error while executing the plan")
+    fig.tight_layout()
+    fig.savefig(out / "errors.png", dpi=130)
+    plt.close(fig)
+    mode_at = np.append(result.mode, result.mode[-1])
+    goal_at = np.append(result.goal, result.goal[-1])
+    _write_csv(out / "errors.csv", ["t", "goal", "mode", "formation_error", "centroid_error"],
+               [[int(t), int(g), int(m), float(f), float(c)] for t, g, m, f, c in
+                zip(result.time, goal_at, mode_at, result.formation_error, result.centroid_error)])
+
+    # planner comparison
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(range(N + 1), [s.state.scale for s in seq.steps], "-o", label="sequential (paper)")
+    ax.plot(range(N + 1), [s.state.scale for s in joint.steps], "-s", label="joint")
+    ax.axhline(scenario.desired.scale, color="0.6", ls="--", lw=0.8, label="s^d")
+    ax.set_xlabel("step l")
+    ax.set_ylabel("scale s(l)")
+    ax.set_title(f"Scale paths; total cost seq {seq.cost:.6g}, joint {joint.cost:.6g}")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "planner_comparison.png", dpi=130)
+    plt.close(fig)
+    table = [["sequential", seq.hid_cost, seq.operating_cost, seq.cost,
+              " ".join(str(m + 1) for m in seq.modes)],
+             ["joint", joint.hid_cost, joint.operating_cost, joint.cost,
+              " ".join(str(m + 1) for m in joint.modes)]]
+    _write_csv(out / "planner_comparison.csv",
+               ["planner", "J_HID", "operating_cost", "total_cost", "modes_1based"], table)
+
+    summary["paper_case"] = {
+        "agents": scenario.agents,
+        "horizon": N,
+        "radii": radii.tolist(),
+        "sequential_modes_1based": (seq.modes + 1).tolist(),
+        "sequential_switches_1based": [[l, a + 1, b + 1] for l, a, b in seq.switch_steps()],
+        "sequential_cost": seq.cost,
+        "joint_modes_1based": (joint.modes + 1).tolist(),
+        "joint_switches_1based": [[l, a + 1, b + 1] for l, a, b in joint.switch_steps()],
+        "joint_cost": joint.cost,
+        "joint_scales": [s.state.scale for s in joint.steps],
+        "sequential_scales": [s.state.scale for s in seq.steps],
+        "final_formation_error": float(result.formation_error[-1]),
+        "final_centroid_error": float(result.centroid_error[-1]),
+        "paper_switches_1based": [[2, 1, 2], [7, 2, 3]],
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False))
+    return summary
+
+
+if __name__ == "__main__":
+    from studies._runner import run_module_main
+
+    run_module_main(main, "paper_planner")

@@ -1,0 +1,30 @@
+"""The paper_planner study runs in quick mode and writes every figure with its numbers."""
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_paper_planner_quick(tmp_path):
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    from studies.paper_planner import main
+
+    summary = main(tmp_path, seed=0, quick=True)
+    for name in ("hid_illustration", "planning_execution", "planning_steps", "switching_cost",
+                 "errors", "planner_comparison"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 1000
+    for name in ("hid_illustration.json", "plan.json", "switching_cost.csv", "errors.csv",
+                 "planner_comparison.csv", "summary.json"):
+        assert (tmp_path / name).is_file()
+    case = summary["paper_case"]
+    assert case["joint_cost"] <= case["sequential_cost"] * (1 + 1e-12)
+    assert len(case["sequential_modes_1based"]) == case["horizon"]
+    with (tmp_path / "errors.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == case["horizon"] * 40 + 1
+    assert float(rows[-1]["formation_error"]) < float(rows[0]["formation_error"])
+    assert json.loads((tmp_path / "summary.json").read_text())["study"] == "paper_planner"
