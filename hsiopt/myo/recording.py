@@ -39,10 +39,12 @@ Gaps (a sample spacing above ``gap_factor / rate``, default 3 sample periods) ar
 from __future__ import annotations
 
 import datetime as _dt
+import io
 import math
 import os
 import re
 import threading
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -460,18 +462,36 @@ def record_source(
 # readers
 
 _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+_INDEX_NAMES = {"", "index", "idx", "unnamed: 0", "sample", "samples", "n", "#", "no", "k"}
 
 
-def _open_text(path: Path, what: str):
+def _read_lines(path: Path, what: str) -> list[tuple[int, str, bool]]:
+    """(line number, stripped text, unterminated) of the non-blank, non-comment lines.
+
+    ``unterminated`` is True for a last line without a line end (possibly cut by a crash).
+    """
     try:
-        return path.open(newline="", encoding="utf-8-sig")
+        raw = path.read_bytes()
     except OSError as exc:
         raise FileFormatError(f"cannot read {what} {str(path)!r}: {exc.strerror}") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise FileFormatError(f"{path}: not a text CSV file") from None
+    if "\x00" in text:
+        raise FileFormatError(f"{path}: not a text CSV file")
+    out = []
+    lines = text.splitlines(keepends=True)
+    for lineno, line in enumerate(lines, start=1):
+        stripped = line.strip()
+        if stripped and not stripped.startswith("#"):
+            out.append((lineno, stripped, not line.endswith(("\n", "\r"))))
+    return out
 
 
 def _split(line: str, delimiter: str | None) -> list[str]:
     fields = line.split(delimiter) if delimiter is not None else line.split()
-    fields = [f.strip() for f in fields]
+    fields = [f.strip().strip('"').strip() for f in fields]
     while fields and fields[-1] == "":
         fields.pop()
     return fields
@@ -484,56 +504,80 @@ def _guess_delimiter(line: str) -> str | None:
     return None
 
 
-def _data_lines(path: Path, what: str):
-    """Yield (line number, stripped text, unterminated) of non-blank, non-comment lines.
-
-    ``unterminated`` is True for a last line without a newline (possibly cut by a crash).
-    """
-    handle = _open_text(path, what)
-    with handle:
-        try:
-            for lineno, line in enumerate(handle, start=1):
-                text = line.strip()
-                if text and not text.startswith("#"):
-                    yield lineno, text, not line.endswith(("\n", "\r"))
-        except UnicodeDecodeError:
-            raise FileFormatError(f"{path}: not a text CSV file") from None
-
-
 def _is_number(text: str) -> bool:
     if _NUMBER.match(text):
         return True
     return text.lower() in {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity"}
 
 
-def _parse_channel(text: str, path: Path, lineno: int, column: int) -> int:
+def _fast_matrix(rows, delimiter, n_columns) -> np.ndarray | None:
+    """All rows as floats with numpy's C parser, or None if anything is irregular."""
+    if not rows:
+        return np.zeros((0, n_columns))
+    body = "\n".join(text for _, text, _ in rows)
+    if '"' in body:
+        return None
     try:
-        value = float(text)
-    except ValueError:
-        raise FileFormatError(
-            f"{path}: line {lineno}: column {column}: not a number: {text!r}"
-        ) from None
-    if not math.isfinite(value):
-        raise FileFormatError(f"{path}: line {lineno}: column {column}: {text!r} is not finite")
-    if value != int(value):
-        raise FileFormatError(
-            f"{path}: line {lineno}: column {column}: EMG value {text!r} is not an integer"
-        )
-    if not -128 <= value <= 127:
-        raise FileFormatError(
-            f"{path}: line {lineno}: column {column}: EMG value {text!r} is outside -128..127"
-        )
-    return int(value)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            matrix = np.loadtxt(io.StringIO(body), delimiter=delimiter, dtype=float, ndmin=2,
+                                comments=None)
+    except (ValueError, UserWarning):
+        return None
+    if matrix.shape != (len(rows), n_columns):
+        return None
+    return matrix
 
 
-def _parse_time(text: str, path: Path, lineno: int) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise FileFormatError(f"{path}: line {lineno}: time {text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise FileFormatError(f"{path}: line {lineno}: time {text!r} is not finite")
-    return value
+def _slow_matrix(rows, delimiter, n_columns, path: Path) -> np.ndarray:
+    """Row by row, raising FileFormatError at the first malformed line."""
+    out = np.empty((len(rows), n_columns))
+    for i, (lineno, text, _) in enumerate(rows):
+        fields = _split(text, delimiter)
+        if len(fields) != n_columns:
+            raise FileFormatError(
+                f"{path}: line {lineno}: expected {n_columns} columns, found {len(fields)}"
+            )
+        for c, field_text in enumerate(fields):
+            try:
+                out[i, c] = float(field_text)
+            except ValueError:
+                raise FileFormatError(
+                    f"{path}: line {lineno}: column {c + 1}: not a number: {field_text!r}"
+                ) from None
+    return out
+
+
+def _check_channels(matrix: np.ndarray, first_channel: int, rows, delimiter, path: Path) -> None:
+    """Raise at the first non-finite, non-integer or out-of-int8 EMG value (names line/column)."""
+    values = matrix[:, first_channel:]
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(values) | (values != np.round(values)) | (values < -128) | (values > 127)
+    if not bad.any():
+        return
+    i, c = np.argwhere(bad)[0]
+    lineno, text, _ = rows[i]
+    column = first_channel + c + 1
+    field_text = _split(text, delimiter)[first_channel + c]
+    value = values[i, c]
+    if not np.isfinite(value):
+        problem = f"{field_text!r} is not finite"
+    elif value != np.round(value):
+        problem = f"EMG value {field_text!r} is not an integer"
+    else:
+        problem = f"EMG value {field_text!r} is outside -128..127"
+    raise FileFormatError(f"{path}: line {lineno}: column {column}: {problem}")
+
+
+def _check_times(times: np.ndarray, rows, path: Path) -> None:
+    finite = np.isfinite(times)
+    if not finite.all():
+        lineno = rows[int(np.flatnonzero(~finite)[0])][0]
+        raise FileFormatError(f"{path}: line {lineno}: the time is not finite")
+    decreasing = np.flatnonzero(np.diff(times) < 0)
+    if decreasing.size:
+        lineno = rows[int(decreasing[0]) + 1][0]
+        raise FileFormatError(f"{path}: line {lineno}: sample time decreases")
 
 
 def _infer_time_scale(raw: np.ndarray, rate: float, path: Path) -> float:
@@ -550,6 +594,10 @@ def _infer_time_scale(raw: np.ndarray, rate: float, path: Path) -> float:
             f"1/{rate:g} s in s, ms, us or ns"
         )
     return best
+
+
+def _is_time_name(name: str) -> bool:
+    return name in _TIME_NAMES or name.split("_")[0].split(" ")[0] in {"t", "time", "timestamp"}
 
 
 def read_emg_csv(
@@ -581,118 +629,81 @@ def read_emg_csv(
     path = Path(path)
     if not (math.isfinite(rate) and rate > 0):
         raise InputError(f"rate must be > 0 Hz, got {rate!r}")
-    delimiter: str | None = None
-    n_columns: int | None = None
-    has_time: bool | None = None
-    own_format = False
-    times: list[float] = []
-    values: list[list[int]] = []
-    raw_first: list[str] = []
-    first_data_line = 0
-    pending: list[tuple[int, list[str]]] = []  # headerless 9-column rows before time detection
-
-    for lineno, text, unterminated in _data_lines(path, "EMG file"):
-        if unterminated and own_format:
-            break  # hsiopt's writer ends every row: this one was cut by a crash
-        if n_columns is None:
-            delimiter = _guess_delimiter(text)
-            fields = _split(text, delimiter)
-            if not all(_is_number(f) for f in fields):  # header row
-                names = [f.strip().strip('"').strip("'").lower() for f in fields]
-                if len(names) == 9 and (
-                    names[0] in _TIME_NAMES or names[0].split("_")[0] in {"t", "time", "timestamp"}
-                ):
-                    has_time = True
-                    own_format = tuple(names) == EMG_COLUMNS
-                elif len(names) == 8:
-                    has_time = False
-                elif len(names) == 9:
-                    raise FileFormatError(
-                        f"{path}: line {lineno}: 9 columns but the first ({fields[0]!r}) is not "
-                        "named like a time column (t, time, timestamp)"
-                    )
-                else:
-                    raise FileFormatError(
-                        f"{path}: line {lineno}: expected 8 EMG columns (or time + 8), "
-                        f"found {len(names)} in the header"
-                    )
-                n_columns = len(names)
-                continue
-            n_columns = len(fields)
-            if n_columns not in (8, 9):
-                raise FileFormatError(
-                    f"{path}: line {lineno}: expected 8 EMG columns (or time + 8), found {n_columns}"
-                )
-            has_time = False if n_columns == 8 else None
-            first_data_line = lineno
-            raw_first = fields
-        fields = _split(text, delimiter)
-        if len(fields) != n_columns:
-            raise FileFormatError(
-                f"{path}: line {lineno}: expected {n_columns} columns, found {len(fields)}"
-            )
-        if has_time is None:
-            pending.append((lineno, fields))
-            continue
-        if has_time:
-            times.append(_parse_time(fields[0], path, lineno))
-            fields = fields[1:]
-        values.append([_parse_channel(f, path, lineno, c + 1 + bool(has_time))
-                       for c, f in enumerate(fields)])
-
-    if has_time is None and pending:
-        has_time = _first_column_is_time(pending, path)
-        for lineno, fields in pending:
-            if has_time:
-                times.append(_parse_time(fields[0], path, lineno))
-                fields = fields[1:]
-                values.append([_parse_channel(f, path, lineno, c + 2) for c, f in enumerate(fields)])
-            else:
-                raise FileFormatError(
-                    f"{path}: line {first_data_line}: 9 columns: expected time + 8 EMG channels, but "
-                    f"the first column ({raw_first[0]!r}, ...) is not a time column"
-                )
-    if not values:
+    rows = _read_lines(path, "EMG file")
+    if not rows:
         raise FileFormatError(f"{path}: no EMG samples found")
-    emg = np.asarray(values, dtype=np.int8)
-    if has_time:
-        raw = np.asarray(times, dtype=float)
-        bad = np.flatnonzero(np.diff(raw) < 0)
-        if bad.size:
-            raise FileFormatError(f"{path}: sample times decrease at data row {bad[0] + 2}")
+    lineno, text, _ = rows[0]
+    delimiter = _guess_delimiter(text)
+    fields = _split(text, delimiter)
+    first_column = None  # "time", "index" or None (8 columns); decided below when headerless
+    own_format = False
+    if not all(_is_number(f) for f in fields):  # a header row
+        names = [f.lower() for f in fields]
+        if len(names) == 9 and _is_time_name(names[0]):
+            first_column = "time"
+            own_format = tuple(names) == EMG_COLUMNS
+        elif len(names) == 9 and names[0] in _INDEX_NAMES:
+            first_column = "index"
+        elif len(names) == 9:
+            raise FileFormatError(
+                f"{path}: line {lineno}: 9 columns but the first ({fields[0]!r}) is not named "
+                "like a time column (t, time, timestamp) or a row index"
+            )
+        elif len(names) != 8:
+            raise FileFormatError(
+                f"{path}: line {lineno}: expected 8 EMG columns (or time + 8), found {len(names)} "
+                "in the header"
+            )
+        n_columns = len(names)
+        rows = rows[1:]
+        if own_format and rows and rows[-1][2]:
+            rows = rows[:-1]  # hsiopt's writer ends every row: this one was cut by a crash
+        if not rows:
+            raise FileFormatError(f"{path}: no EMG samples found")
+    else:
+        n_columns = len(fields)
+        if n_columns not in (8, 9):
+            raise FileFormatError(
+                f"{path}: line {lineno}: expected 8 EMG columns (or time + 8), found {n_columns}"
+            )
+    matrix = _fast_matrix(rows, delimiter, n_columns)
+    if matrix is None:
+        matrix = _slow_matrix(rows, delimiter, n_columns, path)
+    if n_columns == 9 and first_column is None:
+        first_column = _classify_first_column(matrix[:, 0])
+        if first_column is None:
+            raise FileFormatError(
+                f"{path}: line {rows[0][0]}: 9 columns: expected time + 8 EMG channels, but the "
+                f"first column ({_split(rows[0][1], delimiter)[0]!r}, ...) is not a time column"
+            )
+    first_channel = 1 if n_columns == 9 else 0
+    _check_channels(matrix, first_channel, rows, delimiter, path)
+    emg = matrix[:, first_channel:].astype(np.int8)
+    if first_column is None:
+        t = np.arange(emg.shape[0]) / rate
+    else:
+        raw = matrix[:, 0]
+        _check_times(raw, rows, path)
         if own_format:
-            t = raw
-        elif raw.size > 1 and np.all(np.diff(raw) == 1):  # a sample index 0, 1, 2, ...
-            t = (raw - raw[0]) / rate
+            t = raw.copy()
+        elif first_column == "index" or (raw.size > 1 and np.all(np.diff(raw) == 1)):
+            t = (raw - raw[0]) / rate  # a sample index 0, 1, 2, ...
         else:
             scale = _infer_time_scale(raw, rate, path) if raw.size > 1 else 1.0
             t = (raw - raw[0]) * scale
-    else:
-        t = np.arange(emg.shape[0]) / rate
     return EmgBlock(t=t, emg=emg), detect_gaps(t, rate, gap_factor)
 
 
-def _first_column_is_time(rows: list[tuple[int, list[str]]], path: Path) -> bool:
-    """A headerless 9-column file: is the first column a time (non-decreasing, not an EMG value)?"""
-    first = []
-    for lineno, fields in rows:
-        try:
-            first.append(float(fields[0]))
-        except ValueError:
-            raise FileFormatError(
-                f"{path}: line {lineno}: column 1: not a number: {fields[0]!r}"
-            ) from None
-    first = np.asarray(first)
-    if not np.all(np.isfinite(first)):
-        return False
-    non_decreasing = bool(np.all(np.diff(first) >= 0))
+def _classify_first_column(first: np.ndarray) -> str | None:
+    """Headerless 9 columns: "time" if the first column is non-decreasing and not a valid EMG
+    channel (or is a 0, 1, 2, ... sample counter), else None."""
+    if not np.all(np.isfinite(first)) or first.size < 2:
+        return None
+    if not np.all(np.diff(first) >= 0):
+        return None
     valid_channel = bool(np.all((first == np.round(first)) & (first >= -128) & (first <= 127)))
-    return non_decreasing and (not valid_channel or _looks_like_counter(first))
-
-
-def _looks_like_counter(first: np.ndarray) -> bool:
-    """A short file whose first column is 0, 1, 2, ... (a sample index) within int8 range."""
-    return first.size >= 8 and bool(np.all(np.diff(first) == 1))
+    counter = first.size >= 8 and bool(np.all(np.diff(first) == 1))
+    return "time" if (not valid_channel or counter) else None
 
 
 def read_imu_csv(path: str | os.PathLike, *, gap_factor: float = 3.0,
@@ -705,36 +716,24 @@ def read_imu_csv(path: str | os.PathLike, *, gap_factor: float = 3.0,
         Unreadable file, wrong header, or a bad row (names the file and line).
     """
     path = Path(path)
-    rows: list[list[float]] = []
-    header_seen = False
-    for lineno, text, unterminated in _data_lines(path, "IMU file"):
-        if unterminated and header_seen:
-            break  # hsiopt's writer ends every row: this one was cut by a crash
-        fields = _split(text, ",")
-        if not header_seen:
-            names = tuple(f.lower() for f in fields)
-            if names != IMU_COLUMNS:
-                raise FileFormatError(
-                    f"{path}: line {lineno}: expected the header {','.join(IMU_COLUMNS)}"
-                )
-            header_seen = True
-            continue
-        if len(fields) != len(IMU_COLUMNS):
-            raise FileFormatError(
-                f"{path}: line {lineno}: expected {len(IMU_COLUMNS)} columns, found {len(fields)}"
-            )
-        try:
-            row = [float(f) for f in fields]
-        except ValueError:
-            raise FileFormatError(f"{path}: line {lineno}: non-numeric value") from None
-        if not all(math.isfinite(v) for v in row):
-            raise FileFormatError(f"{path}: line {lineno}: NaN or infinite value")
-        rows.append(row)
-    if not header_seen:
+    rows = _read_lines(path, "IMU file")
+    if not rows:
         raise FileFormatError(f"{path}: empty IMU file (no header)")
-    data = np.asarray(rows, dtype=float).reshape(-1, len(IMU_COLUMNS))
-    if data.shape[0] > 1 and np.any(np.diff(data[:, 0]) < 0):
-        raise FileFormatError(f"{path}: IMU sample times decrease")
+    lineno, text, _ = rows[0]
+    if tuple(f.lower() for f in _split(text, ",")) != IMU_COLUMNS:
+        raise FileFormatError(f"{path}: line {lineno}: expected the header {','.join(IMU_COLUMNS)}")
+    rows = rows[1:]
+    if rows and rows[-1][2]:
+        rows = rows[:-1]  # a row cut by a crash
+    n = len(IMU_COLUMNS)
+    data = _fast_matrix(rows, ",", n)
+    if data is None:
+        data = _slow_matrix(rows, ",", n, path)
+    finite = np.isfinite(data).all(axis=1)
+    if not finite.all():
+        raise FileFormatError(f"{path}: line {rows[int(np.flatnonzero(~finite)[0])][0]}: "
+                              "NaN or infinite value")
+    _check_times(data[:, 0], rows, path)
     block = ImuBlock(t=data[:, 0], quaternion=data[:, 1:5], accel=data[:, 5:8], gyro=data[:, 8:11])
     return block, detect_gaps(block.t, rate, gap_factor)
 
