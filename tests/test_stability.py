@@ -20,7 +20,6 @@ from hsiopt.swarm.stability import (
     theorem_bound,
 )
 
-
 TWO = graph_from_edges(2, [(0, 1)])  # stand-in graph for the synthetic-rho scan tests
 
 
@@ -171,3 +170,16 @@ def test_paper_triangle_reference_numbers():
         assert 0.85 < report.kp_max_exact < 0.95
         assert report.theorem_bound < 0.2 * report.kp_max_exact
         assert report.stable
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 10_000), m=st.integers(3, 10), kp=st.floats(0.01, 1.5))
+def test_centroid_mode_closed_form(seed, m, kp):
+    """The swarm mean obeys m(t+2) = m(t+1) - kp (m(t) - c_d) on every connected graph, so the
+    roots of lambda^2 - lambda + kp are eigenvalues of A and k_p_max <= 1 (|lambda|^2 = kp)."""
+    graph = random_connected_graph(seed, m)
+    values = np.linalg.eigvals(literal_A(graph, 0.3, kp)[0])
+    for root in np.roots([1.0, -1.0, kp]):
+        assert np.min(np.abs(values - root)) < 1e-6
+    if kp > 1.0:
+        assert spectral_radius(graph, 0.3, kp) >= math.sqrt(kp) - 1e-9
