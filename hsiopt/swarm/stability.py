@@ -22,6 +22,13 @@ system matrix A of eq. (sc_ss) on the subspace where the controller can act:
   invariant of B is ``u_B = [0, -1, 1] (x) 1`` with right eigenvector ``x_B = [1, 1, 0] (x) 1``.
   The tests check this against numpy's eigenvalues of the literal 4M x 4M matrix.
 
+A closed-form part of the spectrum: with the default estimator start the swarm mean obeys
+``m(t+2) = m(t+1) - k_p (m(t) - c_d)`` on every connected graph, so the roots of
+``lambda^2 - lambda + k_p`` are always eigenvalues of A. Hence k_p_max <= 1 for every graph (the
+pair has modulus sqrt(k_p) once k_p > 1/4), and for small k_p the convergence rate is capped at
+``(1 + sqrt(1 - 4 k_p)) / 2`` whatever lambda2 is (0.969 at the paper's k_p = 0.03) -- Corollary 1's
+"rate proportional to lambda2" only holds while the shape modes are the slowest.
+
 The largest stable k_p is found by a coarse scan of k_p (so a stable set that is not an interval
 is noticed and reported) followed by bisection of every stable/unstable boundary.
 """
