@@ -72,6 +72,10 @@ class MarginSDP:
         self._problems: dict[int, tuple] = {}
         self.n_solves = 0
         self.n_failures = 0
+        #: Witness directions from the duals of SDPs that found a matrix irredundant; reused by
+        #: the direction screen (sets at consecutive steps are similar, so they keep working).
+        self.witnesses = np.empty((0, n))
+        self.max_witnesses = 512
 
     def _problem(self, size: int):
         if size not in self._problems:
@@ -86,7 +90,7 @@ class MarginSDP:
             gap = p_hat - combo - t * np.eye(n)
             constraints = [cp.sum(alpha) == 1, 0.5 * (gap + gap.T) >> 0]
             prob = cp.Problem(cp.Maximize(t), constraints)
-            self._problems[size] = (prob, p_hat, stack, t)
+            self._problems[size] = (prob, p_hat, stack, t, constraints[1])
         return self._problems[size]
 
     def margin(self, p_hat: np.ndarray, others: np.ndarray) -> float | None:
@@ -101,7 +105,7 @@ class MarginSDP:
 
         k = others.shape[0]
         size = 1 << max(1, int(np.ceil(np.log2(k))))
-        prob, p_par, s_par, t = self._problem(size)
+        prob, p_par, s_par, t, psd = self._problem(size)
         big = 10.0 * (1.0 + float(np.max(np.abs(others))) + float(np.max(np.abs(p_hat))))
         stack = np.empty((self.n * self.n, size))
         stack[:, :k] = others.reshape(k, -1).T
@@ -121,7 +125,20 @@ class MarginSDP:
         if prob.status not in ("optimal", "optimal_inaccurate") or t.value is None:
             self.n_failures += 1
             return None
+        if t.value < 0 and psd.dual_value is not None:
+            dual = np.asarray(psd.dual_value, dtype=float)
+            w, v = np.linalg.eigh(0.5 * (dual + dual.T))
+            if w[-1] > 0:
+                self.add_witness(v[:, -1])
         return float(t.value)
+
+    def add_witness(self, z: np.ndarray) -> None:
+        """Remember a unit direction for the direction screen (bounded FIFO)."""
+        z = np.asarray(z, dtype=float).reshape(1, self.n)
+        norm = float(np.linalg.norm(z))
+        if norm == 0.0:
+            return
+        self.witnesses = np.vstack([self.witnesses, z / norm])[-self.max_witnesses:]
 
 
 def _unit_directions(n: int, count: int, rng: np.random.Generator, extra=None) -> np.ndarray:
@@ -147,7 +164,7 @@ def _is_redundant(p_eff: np.ndarray, others: np.ndarray, directions: np.ndarray,
     if np.any(eig[:, 0] >= -SCREEN_TOLERANCE):
         stats["screen_dominated"] += 1
         return True
-    z = np.vstack([directions, vec[:, :, 0]])
+    z = np.vstack([directions, sdp.witnesses, vec[:, :, 0]])
     hat = np.einsum("di,ij,dj->d", z, p_eff, z)
     low = _quad(z, others).min(axis=1)
     if np.any(hat < low - SCREEN_TOLERANCE):
