@@ -159,6 +159,18 @@ def test_nine_column_files_with_a_time_column(tmp_path, header, scale):
     assert gaps[0].missing_samples == pytest.approx(100, abs=1)
 
 
+def test_pandas_index_column_quotes_and_crlf(tmp_path):
+    rows = np.random.default_rng(10).integers(-128, 128, size=(12, 8))
+    header = "," + ",".join(f'"Channel_{k}"' for k in range(1, 9))
+    body = "".join(f"{i}," + ",".join(map(str, r)) + "\r\n" for i, r in enumerate(rows))
+    emg, _ = read_emg_csv(write(tmp_path / "pandas.csv", header + "\r\n" + body))
+    np.testing.assert_array_equal(emg.emg, rows)
+    np.testing.assert_allclose(emg.t, np.arange(12) / 200.0)
+    quoted = "".join(",".join(f'"{v}"' for v in r) + "\n" for r in rows)
+    emg, _ = read_emg_csv(write(tmp_path / "quoted.csv", quoted))
+    np.testing.assert_array_equal(emg.emg, rows)
+
+
 def test_headerless_nine_columns_with_a_sample_index(tmp_path):
     rows = np.random.default_rng(4).integers(-128, 128, size=(20, 8))
     body = "\n".join(f"{i}," + ",".join(map(str, rows[i])) for i in range(20)) + "\n"

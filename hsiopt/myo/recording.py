@@ -23,14 +23,18 @@ Plain EMG CSVs (public Myo data sets)
 -------------------------------------
 :func:`read_emg_csv` also reads files with 8 integer columns per row (an optional header row; ``,``
 ``;``, tab or whitespace separated; ``#`` comment lines and blank lines skipped). Times are
-synthesised as ``k / rate``. A file with 9 columns is read as *time + 8 channels* when the first
-column is a time: its header names it (``t``, ``time``, ``timestamp``, ``ts``, ...), or, without a
-header, the first column is non-decreasing and is not itself a valid EMG channel (some value
-outside -128..127 or not an integer). The time unit is inferred from the median sample spacing
-(s, ms, us or ns, whichever brings it closest to ``1 / rate``) and times are shifted to start at 0.
-Every value of a channel must be an integer in -128..127; a row with the wrong number of columns,
-NaN, a non-integer or an out-of-range value raises :class:`~hsiopt.errors.FileFormatError` naming
-the file and the line.
+synthesised as ``k / rate``. A file with 9 columns has a first column that is either
+
+- a *time*: its header names it (``t``, ``time``, ``timestamp``, ``ts``, ...) or, without a header,
+  it is non-decreasing and is not itself a valid EMG channel (some value outside -128..127 or not
+  an integer). The unit is inferred from the median sample spacing (s, ms, us or ns, whichever
+  brings it closest to ``1 / rate``) and times are shifted to start at 0; or
+- a *row index*: named like one (empty, as pandas writes it, ``index``, ``Unnamed: 0``,
+  ``sample``) or counting 0, 1, 2, ...; times are then synthesised from the rate.
+
+Any other 9-column file is an error. Every value of a channel must be an integer in -128..127; a row
+with the wrong number of columns, NaN, a non-integer or an out-of-range value raises
+:class:`~hsiopt.errors.FileFormatError` naming the file, the line and the column.
 
 Gaps (a sample spacing above ``gap_factor / rate``, default 3 sample periods) are reported in
 :attr:`Recording.emg_gaps` / :attr:`Recording.imu_gaps`, not treated as errors.
