@@ -58,8 +58,10 @@ def register(subparsers) -> None:
                             "mav_wl, logvar_wl or a '+'-list of mean,std,var,mav,rms,wl,logvar")
     train.add_argument("--covariance", choices=("full", "diag"), default="full",
                        help="emission covariance (full)")
-    train.add_argument("--window", type=positive_float, default=1.0, help="window length, s (1)")
-    train.add_argument("--shift", type=positive_float, default=0.2, help="window shift, s (0.2)")
+    train.add_argument("--window", type=positive_float, default=0.5,
+                       help="window length, s (0.5; the paper's is 1)")
+    train.add_argument("--shift", type=positive_float, default=0.1,
+                       help="window shift, s (0.1; the paper's is 0.2)")
     train.add_argument("--self-transition", type=float, default=0.8,
                        help="probability of keeping the gesture from one frame to the next (0.8)")
     train.add_argument("--iterations", type=nonnegative_int, default=10,

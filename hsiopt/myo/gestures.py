@@ -205,7 +205,9 @@ class GestureHMM:
         Feature set (:mod:`hsiopt.myo.features`). Default ``"logvar"``, chosen by
         ``studies/decoder_accuracy.py`` (see docs/gestures.md); the paper's is ``"mean_std"``.
     window_s, shift_s : float
-        Window length and shift, s (paper: 1 s and 0.2 s).
+        Window length and shift, s. Default 0.5 s and 0.1 s (10 frames/s): on live gestures held
+        2-6 s, a 1 s window (the paper's, with 0.2 s shift) straddles a gesture change in twice as
+        many frames, and those frames are where almost all errors are (see the study).
     rate : float
         EMG rate, Hz.
     covariance_type : {"diag", "full"}
@@ -232,8 +234,8 @@ class GestureHMM:
     def __init__(
         self,
         features: str = "logvar",
-        window_s: float = 1.0,
-        shift_s: float = 0.2,
+        window_s: float = 0.5,
+        shift_s: float = 0.1,
         rate: float = EMG_RATE_HZ,
         covariance_type: str = "full",
         self_transition: float = 0.8,

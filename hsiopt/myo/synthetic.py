@@ -13,7 +13,8 @@ real band:
 - **Signal.** Amplitude-modulated band-limited Gaussian noise: white noise with neighbouring-channel
   crosstalk, band-pass filtered to 20-90 Hz (Butterworth, ``scipy.signal``), scaled per sample by the
   gesture's pattern, a per-segment effort factor and a slow random modulation (< 2 Hz); plus white
-  baseline noise, a DC offset, rounding to integers and clipping to int8 (-128..127).
+  baseline noise, a DC offset, occasional motion artefacts (short jolts on one electrode), rounding
+  to integers and clipping to int8 (-128..127).
 - **Onsets and transitions.** Each schedule change happens at a jittered time with a smooth
   (raised-cosine) ramp of 100-200 ms during which the two gestures' powers blend.
 
@@ -244,7 +245,7 @@ class _EmgGenerator:
     """Stateful renderer: carries filter states so consecutive chunks join without seams."""
 
     def __init__(self, session: SessionParams, rng: np.random.Generator, rate: float,
-                 modulation_depth: float):
+                 modulation_depth: float, artifact_rate: float = 0.0):
         from scipy import signal
 
         self.session = session
@@ -261,6 +262,7 @@ class _EmgGenerator:
         self.band_zi = np.zeros((self.band_sos.shape[0], 2, EMG_CHANNELS))
         self.mod_zi = signal.sosfilt_zi(self.mod_sos)[:, :, None] * np.zeros((1, 1, EMG_CHANNELS))
         self.modulation_depth = float(modulation_depth)
+        self.artifact_rate = float(artifact_rate)
         # neighbouring-electrode crosstalk (circulant mixing, rows normalised)
         mix = np.eye(EMG_CHANNELS) + 0.35 * (np.roll(np.eye(EMG_CHANNELS), 1, axis=1)
                                              + np.roll(np.eye(EMG_CHANNELS), -1, axis=1))
@@ -288,7 +290,21 @@ class _EmgGenerator:
         emg = std * self._modulation(n) * band
         emg += self.session.baseline_std * self.rng.standard_normal((n, EMG_CHANNELS))
         emg += self.session.dc_offset
+        self._add_artifacts(emg)
         return emg
+
+    def _add_artifacts(self, emg: np.ndarray) -> None:
+        """Motion artefacts: a 30-100 ms half-sine jolt of 30-80 units on one electrode."""
+        n = emg.shape[0]
+        count = self.rng.poisson(self.artifact_rate * n / self.rate) if self.artifact_rate else 0
+        for _ in range(count):
+            start = int(self.rng.integers(n))
+            length = max(2, int(self.rng.uniform(0.03, 0.1) * self.rate))
+            amplitude = self.rng.uniform(30.0, 80.0) * self.rng.choice([-1.0, 1.0])
+            channel = int(self.rng.integers(EMG_CHANNELS))
+            bump = amplitude * np.sin(np.pi * (np.arange(length) + 0.5) / length)
+            stop = min(n, start + length)
+            emg[start:stop, channel] += bump[:stop - start]
 
 
 def _envelope(items: list[tuple[int, float]], t: np.ndarray, rng: np.random.Generator,
@@ -340,6 +356,7 @@ def synthesize_emg(
     onset_jitter: float = 0.1,
     effort_sigma: float = 0.15,
     modulation_depth: float = 0.25,
+    artifact_rate: float = 0.1,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Synthesize EMG for a gesture schedule.
 
@@ -365,6 +382,9 @@ def synthesize_emg(
         Log-normal sigma of the per-segment effort factor.
     modulation_depth : float
         Log-amplitude std of the slow random amplitude modulation.
+    artifact_rate : float
+        Mean number of motion artefacts per second (Poisson): 30-100 ms half-sine jolts of
+        30-80 units on one random electrode. 0 turns them off.
 
     Returns
     -------
@@ -384,7 +404,9 @@ def synthesize_emg(
     total = sum(d for _, d in items)
     n = int(round(total * rate))
     t = np.arange(n) / rate
-    generator = _EmgGenerator(session, rng, rate, modulation_depth)
+    if not (np.isfinite(artifact_rate) and artifact_rate >= 0):
+        raise InputError(f"artifact_rate must be >= 0, got {artifact_rate!r}")
+    generator = _EmgGenerator(session, rng, rate, modulation_depth, artifact_rate)
     std, labels, _ = _envelope(items, t, rng, session, ramp_seconds, onset_jitter, effort_sigma)
     emg = generator.render(std)
     return t, _quantise(emg), labels
@@ -469,6 +491,7 @@ class SyntheticArmband:
             "effort_sigma": emg_options.pop("effort_sigma", 0.15),
         }
         self.modulation_depth = emg_options.pop("modulation_depth", 0.25)
+        self.artifact_rate = emg_options.pop("artifact_rate", 0.1)
         if emg_options:
             raise InputError(f"unknown option(s) {', '.join(sorted(emg_options))}")
         #: true gesture label of every EMG sample emitted so far (list of arrays)
@@ -476,7 +499,8 @@ class SyntheticArmband:
 
     def _chunks(self) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         rate = EMG_RATE_HZ
-        generator = _EmgGenerator(self.session, self._rng, rate, self.modulation_depth)
+        generator = _EmgGenerator(self.session, self._rng, rate, self.modulation_depth,
+                                  self.artifact_rate)
         if self.gesture_schedule is not None:
             pieces = [self.gesture_schedule]
         else:

@@ -1,0 +1,301 @@
+"""Gesture HMM: protocol labels, emission densities, forward recursion vs hmmlearn and brute force,
+order-free transitions, the Baum-Welch state check, accuracy on held-out data, JSON files."""
+
+import itertools
+import json
+import warnings
+
+import numpy as np
+import pytest
+from scipy.stats import multivariate_normal
+
+from hsiopt.errors import FileFormatError, InputError
+from hsiopt.myo.features import FeatureSettings
+from hsiopt.myo.gestures import (
+    GestureDecoder,
+    GestureHMM,
+    accuracy,
+    confusion_matrix,
+    load_model,
+    protocol_frame_labels,
+    window_labels,
+)
+from hsiopt.myo.samples import GESTURES, EmgBlock
+from hsiopt.myo.synthetic import (
+    SyntheticArmband,
+    calibration_schedule,
+    random_schedule,
+    random_session,
+    synthesize_emg,
+)
+
+
+@pytest.fixture(scope="module")
+def session():
+    return random_session(100)
+
+
+@pytest.fixture(scope="module")
+def calibration(session):
+    _, emg, _ = synthesize_emg(calibration_schedule(), seed=101, session=session)
+    return emg
+
+
+@pytest.fixture(scope="module")
+def model(calibration):
+    return GestureHMM().fit_calibration(calibration)
+
+
+@pytest.fixture(scope="module")
+def diag_model(calibration):
+    return GestureHMM(features="mean_std", covariance_type="diag", window_s=1.0,
+                      shift_s=0.2).fit_calibration(calibration)
+
+
+def brute_force_labels(frame_t, window, order, seconds, start, guard):
+    out = []
+    for end in frame_t:
+        begin = end - window
+        # sample the window densely: which cue segment is each instant in?
+        seg = {int(np.floor((u - start) / seconds)) for u in np.linspace(begin - guard, end - 1e-6, 400)}
+        if begin < start - 1e-9 or len(seg) != 1:
+            out.append(-1)
+        else:
+            out.append(GESTURES.index(order[seg.pop() % len(order)]))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("start,guard", [(0.0, 0.0), (0.0, 0.25), (1.3, 0.25)])
+def test_protocol_labels_match_brute_force(start, guard):
+    order = ["rest", "wave_down", "fist", "spread", "wave_up"]
+    t = 1.0 + 0.2 * np.arange(300)
+    got = protocol_frame_labels(t, 1.0, order, 3.0, start, guard)
+    assert np.array_equal(got, brute_force_labels(t, 1.0, order, 3.0, start, guard))
+    labelled = got[got >= 0]
+    assert set(labelled.tolist()) == set(range(5))
+
+
+def test_window_labels_majority_and_purity():
+    s = FeatureSettings(window_s=1.0, shift_s=0.2)
+    y = np.repeat([0, 3, 4], [300, 130, 500])
+    labels, pure = window_labels(y, s)
+    for k in range(len(labels)):
+        w = y[40 * k:40 * k + 200]
+        counts = np.bincount(w, minlength=5)
+        assert counts[labels[k]] == counts.max()
+        assert pure[k] == (counts.max() == 200)
+
+
+def test_transition_matrix_is_order_free(model):
+    A = model.transmat_
+    np.testing.assert_allclose(A.sum(axis=1), 1.0)
+    np.testing.assert_allclose(np.diag(A), 0.8)
+    off = A[~np.eye(5, dtype=bool)]
+    np.testing.assert_allclose(off, 0.05)
+    np.testing.assert_allclose(model.startprob_, 0.2)
+    assert model.training_["baum_welch_used"]
+
+
+def test_log_emission_matches_scipy(model, diag_model, calibration):
+    _, X = model.features(calibration[:2000])
+    ref = np.column_stack([multivariate_normal(model.means_[k], model.covars_[k]).logpdf(X)
+                           for k in range(5)])
+    np.testing.assert_allclose(model.log_emission(X), ref, rtol=1e-9, atol=1e-8)
+    _, Xd = diag_model.features(calibration[:2000])
+    ref = np.column_stack([multivariate_normal(diag_model.means_[k], np.diag(diag_model.covars_[k]))
+                           .logpdf(Xd) for k in range(5)])
+    np.testing.assert_allclose(diag_model.log_emission(Xd), ref, rtol=1e-9, atol=1e-8)
+
+
+@pytest.mark.parametrize("which", ["full", "diag"])
+def test_forward_equals_hmmlearn_filtering_at_the_last_frame(which, model, diag_model, session):
+    m = model if which == "full" else diag_model
+    plain = GestureHMM.from_dict({**m.to_dict(), "emission_weight": 1.0})
+    _, live, _ = synthesize_emg(random_schedule(12.0, 5), seed=6, session=session)
+    _, X = plain.features(live)
+    filtered = plain.filter(X)
+    reference = plain.to_hmmlearn()
+    for T in (1, 2, 7, 20, len(X)):
+        smoothed = reference.predict_proba(X[:T])
+        np.testing.assert_allclose(filtered[T - 1], smoothed[-1], atol=1e-8)
+
+
+def test_tempered_forward_equals_sum_over_all_paths(model, session):
+    """p(s_T | x_1..T) with the weighted emission, by enumerating all 5^T state paths."""
+    _, live, _ = synthesize_emg([("spread", 1.6), ("wave_up", 1.0)], seed=7, session=session)
+    _, X = model.features(live)
+    X = X[:5]
+    w = model.emission_weight
+    logB = w * model.log_emission(X)
+    logA, logpi = np.log(model.transmat_), np.log(model.startprob_)
+    totals = np.full(5, -np.inf)
+    for path in itertools.product(range(5), repeat=len(X)):
+        score = logpi[path[0]] + logB[0, path[0]]
+        for t in range(1, len(X)):
+            score += logA[path[t - 1], path[t]] + logB[t, path[t]]
+        totals[path[-1]] = np.logaddexp(totals[path[-1]], score)
+    expected = np.exp(totals - np.logaddexp.reduce(totals))
+    np.testing.assert_allclose(model.filter(X)[-1], expected, rtol=1e-9, atol=1e-12)
+
+
+def test_heldout_accuracy_hmm_at_least_90_percent(model, diag_model, session):
+    """New noise seed and a new random live schedule (any order), same sitting."""
+    results = {}
+    for name, m in (("logvar/full", model), ("mean_std/diag", diag_model)):
+        hmm_hits, window_hits, n = 0, 0, 0
+        for seed in (201, 202):
+            _, live, labels = synthesize_emg(random_schedule(150.0, seed), seed=seed + 50,
+                                             session=session)
+            result = m.decode(live)
+            truth, _ = window_labels(labels, m.settings)
+            _, X = m.features(live)
+            hmm_hits += int((result.states == truth).sum())
+            window_hits += int((m.classify_windows(X) == truth).sum())
+            n += truth.size
+        results[name] = (hmm_hits / n, window_hits / n)
+    print("held-out accuracy (HMM, per-window):", results)
+    assert results["logvar/full"][0] >= 0.9
+    assert results["mean_std/diag"][0] >= 0.75
+    for hmm_acc, window_acc in results.values():
+        assert hmm_acc >= window_acc - 0.02
+
+
+def test_live_order_reverse_of_calibration_is_decoded(model, session):
+    reverse = [(g, 4.0) for g in reversed(GESTURES)] * 2
+    _, live, labels = synthesize_emg(reverse, seed=300, session=session)
+    result = model.decode(live)
+    truth, pure = window_labels(labels, model.settings)
+    assert accuracy(result.states[pure], truth[pure]) >= 0.95
+    # the decoded runs (of at least 3 frames) follow the reverse order: transitions that never
+    # occur in the calibration (rest -> wave_down, wave_down -> wave_up, ...) are taken
+    runs = [k for k, g in itertools.groupby(result.states) if len(list(g)) >= 3]
+    runs = [k for i, k in enumerate(runs) if i == 0 or k != runs[i - 1]]
+    assert runs == [GESTURES.index(g) for g, _ in reverse]
+
+
+def test_baum_welch_learned_transitions_would_encode_the_order(calibration):
+    """Why the transition matrix is re-imposed: free Baum-Welch learns the calibration cycle."""
+    from hmmlearn import hmm
+
+    m = GestureHMM(n_iter=0).fit_calibration(calibration)
+    free = hmm.GaussianHMM(5, "full", init_params="", params="t", n_iter=10)
+    free.n_features = m.means_.shape[1]
+    free.startprob_, free.transmat_ = m.startprob_, m.transmat_.copy()
+    free.means_, free.covars_ = m.means_, m.covars_
+    _, X = m.features(calibration)
+    free.fit(X)
+    learned = free.transmat_
+    # fist -> spread is learned, spread -> fist (absent from the protocol) is driven to ~0
+    assert learned[0, 1] > 0.03 and learned[1, 0] < 1e-3
+
+
+def test_swapped_states_fall_back_to_supervised(monkeypatch, calibration):
+    from hmmlearn import hmm
+
+    def swapping_fit(self, X, lengths=None):
+        self.means_ = self.means_[[1, 0, 2, 3, 4]]
+        self.monitor_.iter = 1
+        return self
+
+    monkeypatch.setattr(hmm.GaussianHMM, "fit", swapping_fit)
+    supervised = GestureHMM(n_iter=0).fit_calibration(calibration)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        m = GestureHMM(n_iter=5).fit_calibration(calibration)
+    assert not m.training_["baum_welch_used"]
+    assert any("swapped or merged" in w for w in m.training_["warnings"])
+    assert any("swapped" in str(c.message) for c in caught)
+    np.testing.assert_array_equal(m.means_, supervised.means_)
+
+
+def test_threshold_returns_rest_and_confusion(model):
+    decoder = GestureDecoder(model, threshold=0.99)
+    assert decoder.decide(np.array([0.5, 0.3, 0.1, 0.05, 0.05])) == GESTURES.index("rest")
+    assert decoder.decide(np.array([0.995, 0.005, 0, 0, 0])) == 0
+    C = confusion_matrix(np.array([0, 1, 1, 4]), np.array([0, 1, 2, 4]))
+    assert C.sum() == 4 and C[2, 1] == 1 and np.trace(C) == 3
+    with pytest.raises(InputError):
+        GestureDecoder(model, threshold=1.5)
+
+
+def test_online_blocks_equal_offline_decode(model):
+    band = SyntheticArmband(seed=9, seconds=8.0, session=random_session(100))
+    decoder = GestureDecoder(model)
+    online = decoder.run(band.blocks())
+    emg = np.concatenate([b for b in band.labels])  # labels only to get the length
+    assert len(online) == model.settings.n_frames(emg.size)
+    from hsiopt.myo.samples import split_blocks
+
+    emg_block, _ = split_blocks(SyntheticArmband(seed=9, seconds=8.0,
+                                                 session=random_session(100)).blocks())
+    offline = model.decode(emg_block.emg)
+    np.testing.assert_allclose([o[0] for o in online], offline.t)
+    np.testing.assert_allclose(np.array([o[2] for o in online]), offline.posterior, atol=1e-12)
+    assert [o[1] for o in online] == offline.states.tolist()
+    assert isinstance(EmgBlock(t=np.zeros(0), emg=np.zeros((0, 8))), EmgBlock)
+
+
+def test_save_load_roundtrip(model, tmp_path, session):
+    path = tmp_path / "model.json"
+    model.save(path)
+    data = json.loads(path.read_text())
+    assert data["format_version"] == 1 and data["gestures"] == list(GESTURES)
+    assert data["feature_settings"] == {"features": "logvar", "window_s": 0.5, "shift_s": 0.1,
+                                        "rate": 200.0}
+    loaded = load_model(path)
+    _, live, _ = synthesize_emg(random_schedule(10.0, 1), seed=2, session=session)
+    a, b = model.decode(live), loaded.decode(live)
+    np.testing.assert_array_equal(a.posterior, b.posterior)
+
+
+@pytest.mark.parametrize("damage,message", [
+    (lambda d: d.update(format="something-else"), "format"),
+    (lambda d: d.update(format_version=99), "format_version"),
+    (lambda d: d.update(means=d["means"][:4]), "shape"),
+    (lambda d: d["means"][0].__setitem__(0, float("nan")), "non-finite"),
+    (lambda d: d["transmat"][0].__setitem__(0, 5.0), "sum to 1"),
+    (lambda d: d.update(gestures=["a", "b", "c", "d", "e"]), "gestures"),
+    (lambda d: d.pop("covars"), "covars"),
+    (lambda d: d["covars"][0][0].__setitem__(0, -100.0), "positive definite"),
+])
+def test_damaged_model_files(model, tmp_path, damage, message):
+    data = model.to_dict()
+    data = json.loads(json.dumps(data))
+    damage(data)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(FileFormatError, match=message):
+        load_model(path)
+
+
+def test_foreign_and_truncated_files(model, tmp_path):
+    good = tmp_path / "m.json"
+    model.save(good)
+    cut = tmp_path / "cut.json"
+    cut.write_text(good.read_text()[:500])
+    with pytest.raises(FileFormatError, match="not a JSON"):
+        load_model(cut)
+    binary = tmp_path / "x.pkl"
+    binary.write_bytes(b"\x80\x04\x95\xff\x00\x00")
+    with pytest.raises(FileFormatError):
+        load_model(binary)
+    with pytest.raises(FileFormatError, match="cannot read"):
+        load_model(tmp_path / "missing.json")
+    listing = tmp_path / "list.json"
+    listing.write_text("[1, 2, 3]")
+    with pytest.raises(FileFormatError, match="format"):
+        load_model(listing)
+
+
+def test_calibration_errors(calibration):
+    with pytest.raises(InputError, match="unknown gesture"):
+        GestureHMM().fit_calibration(calibration, order="fist,spread,punch,wave_down,rest")
+    with pytest.raises(InputError, match="missing"):
+        GestureHMM().fit_calibration(calibration, order="fist,spread,wave_up,wave_down")
+    with pytest.raises(InputError, match="too short"):
+        GestureHMM().fit_calibration(calibration[:1600])
+    with pytest.raises(InputError):
+        GestureHMM(covariance_type="spherical")
+    with pytest.raises(InputError, match="not trained"):
+        GestureHMM().log_emission(np.zeros(8))
+    assert accuracy(np.array([1, 2]), np.array([1, 3])) == 0.5
