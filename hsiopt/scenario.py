@@ -25,7 +25,7 @@ multiple of I, a list the diagonal, a list of lists the full matrix), ``alpha`` 
 ``steps_per_goal`` = 150, ``planner`` = "sequential", ``seed`` = 0, and the execution options
 ``record_every`` = 10, ``initial_spread`` = 0 (standard deviation of a seeded random perturbation
 of the initial positions, world units), ``graph_from`` = "target", and the planner options
-``dslqr_method`` = "exact", ``assignment`` = "distance", ``scale_grid`` = 160.
+``dslqr_method`` = "pruned", ``assignment`` = "distance", ``scale_grid`` = 160.
 Unknown keys are errors (they are usually typos).
 """
 
@@ -56,7 +56,7 @@ _OPTIONAL = {
     "record_every": 10,
     "initial_spread": 0.0,
     "graph_from": "target",
-    "dslqr_method": "exact",
+    "dslqr_method": "pruned",
     "assignment": "distance",
     "scale_grid": 160,
     "description": "",
@@ -112,7 +112,7 @@ class Scenario:
     record_every: int = 10
     initial_spread: float = 0.0
     graph_from: str = "target"
-    dslqr_method: str = "exact"
+    dslqr_method: str = "pruned"
     assignment: str = "distance"
     scale_grid: int = 160
     description: str = ""

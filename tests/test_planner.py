@@ -84,7 +84,8 @@ def test_sequential_mode_selection_equals_brute_force(seed):
     costs = rng.uniform(1e3, 1e5, size=(N, m))
     costs[rng.random(size=(N, m)) < 0.3] = np.inf
     costs[np.arange(N), rng.integers(0, m, N)] = rng.uniform(1e3, 1e5, N)  # one feasible per step
-    modes, details = select_modes(hid, costs)
+    method = ("pruned", "exact", "brute", "pruned")[seed]
+    modes, details = select_modes(hid, costs, method=method)
     best_value, best_seq = np.inf, None
     for seq in itertools.product(range(m), repeat=N):
         value = sum(costs[k, seq[k]] for k in range(N))

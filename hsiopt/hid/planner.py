@@ -322,7 +322,7 @@ def _dslqr_solve(problem, method: str):
 
 
 def select_modes(hid: HIDTrajectory, costs, A=None, B=None, Q=1.0, R=100.0, Qf=1500.0,
-                 method: str = "exact") -> tuple[np.ndarray, dict]:
+                 method: str = "pruned") -> tuple[np.ndarray, dict]:
     """The paper's sequential mode selection by the DSLQR engine on ``[h^e; 1]``.
 
     Parameters
@@ -334,7 +334,9 @@ def select_modes(hid: HIDTrajectory, costs, A=None, B=None, Q=1.0, R=100.0, Qf=1
     A, B, Q, R, Qf
         The HID matrices (as given to :func:`hsiopt.hid.dynamics.hid_trajectory`).
     method : str
-        DSLQR method (``"exact"``, ``"brute"``, ``"pruned"``, ``"miqp"``).
+        DSLQR method (``"pruned"`` (default; with eps = 0 it is exact, and here the cheap
+        dominance screen removes almost every matrix because modes differ only in the constant
+        coordinate), ``"exact"``, ``"brute"``, ``"miqp"``).
 
     Returns
     -------
@@ -454,7 +456,7 @@ def plan_formation(
     B=None,
     planner: str = "sequential",
     hid_method: str = "riccati",
-    dslqr_method: str = "exact",
+    dslqr_method: str = "pruned",
     assignment: str = "distance",
     scale_grid: int = 160,
 ) -> Plan:
@@ -464,6 +466,8 @@ def plan_formation(
     ----------
     current, desired : HIDState
         Intentions; vertices in drawn units, any orientation and vertex count, theta in radians.
+        The desired rotation is taken modulo 2 pi so that the HID turns the shorter way
+        (``theta^d - theta(0)`` in ``[-pi, pi)``).
     n_agents : int
         M.
     horizon : int
@@ -500,6 +504,9 @@ def plan_formation(
     if len(kappa) != 3 or not all(np.isfinite(kappa)) or any(k <= 0 for k in kappa):
         raise InputError("kappa must be three finite positive numbers [k1, k2, k3]")
 
+    # rotate the shorter way: a rotation is defined modulo 2 pi
+    turn = (desired.theta - current.theta + np.pi) % (2 * np.pi) - np.pi
+    desired = HIDState(desired.vertices, desired.scale, current.theta + turn, desired.centroid)
     match, hid, _ = _hid_with_valid_shapes(current, desired, horizon, Q, R, Qf, A, B, hid_method)
     formations, offsets = intermediate_formations(hid.states, int(n_agents), assignment,
                                                   with_offsets=True)
