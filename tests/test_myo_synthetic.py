@@ -156,7 +156,7 @@ def test_armband_source_blocks():
     blocks = list(band.blocks())
     emg_blocks = [b for b in blocks if isinstance(b, EmgBlock)]
     imu_blocks = [b for b in blocks if isinstance(b, ImuBlock)]
-    assert all(len(b) == 2 for b in emg_blocks)
+    assert all(len(b) == 2 for b in emg_blocks) and all(len(b) == 1 for b in imu_blocks)
     emg, imu = split_blocks(blocks)
     assert len(emg) == 800 and len(imu) == 200
     np.testing.assert_allclose(np.diff(emg.t), 1 / 200.0)
