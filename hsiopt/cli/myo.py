@@ -225,7 +225,8 @@ def run_info(args) -> int:
     lines += [
         f"duration: {summary['duration_s']:.3f} s",
         f"EMG: {summary['emg_samples']} samples, nominal {_rate(summary['emg_rate_nominal_hz'])}, "
-        f"measured {_rate(summary['emg_rate_measured_hz'])}, gaps {summary['emg_gaps']} "
+        f"measured {_rate(summary['emg_rate_measured_hz'])} "
+        f"(with gaps {_rate(summary['emg_rate_effective_hz'])}), gaps {summary['emg_gaps']} "
         f"(~{summary['emg_missing_samples_estimate']} samples missing)",
         f"IMU: {summary['imu_samples']} samples"
         + (f", nominal {_rate(summary['imu_rate_nominal_hz'])}, measured "

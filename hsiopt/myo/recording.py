@@ -175,13 +175,25 @@ class Recording:
         return float(max(t[-1] for t in times) - min(t[0] for t in times))
 
     def summary(self) -> dict[str, Any]:
-        """Counts, measured rates, durations and gaps (JSON-ready)."""
+        """Counts, rates, durations and gaps (JSON-ready).
 
-        def measured(block):
+        ``*_rate_measured_hz`` is the sample rate within continuous stretches (gaps left out),
+        ``*_rate_effective_hz`` the average over the whole span including gaps; ``*_gap_list``
+        holds ``{start, end, duration, missing_samples}`` per gap; ``counters`` are the source's
+        (BLE: packets, malformed dropped, disconnects, reconnects, ...).
+        """
+
+        def measured(block, gap_list, effective=False):
+            """Samples per second within continuous stretches (gaps left out), or overall."""
             n = len(block)
             if n < 2 or block.t[-1] <= block.t[0]:
                 return None
-            return (n - 1) / float(block.t[-1] - block.t[0])
+            span = float(block.t[-1] - block.t[0])
+            if effective:
+                return (n - 1) / span
+            intervals = n - 1 - len(gap_list)
+            span -= sum(g.duration for g in gap_list)
+            return intervals / span if intervals > 0 and span > 0 else None
 
         def gaps(items):
             return [
@@ -204,8 +216,10 @@ class Recording:
             "imu_samples": len(self.imu),
             "emg_rate_nominal_hz": self.emg_rate,
             "imu_rate_nominal_hz": self.imu_rate if len(self.imu) else None,
-            "emg_rate_measured_hz": measured(self.emg),
-            "imu_rate_measured_hz": measured(self.imu),
+            "emg_rate_measured_hz": measured(self.emg, self.emg_gaps),
+            "imu_rate_measured_hz": measured(self.imu, self.imu_gaps),
+            "emg_rate_effective_hz": measured(self.emg, self.emg_gaps, effective=True),
+            "imu_rate_effective_hz": measured(self.imu, self.imu_gaps, effective=True),
             "emg_gaps": len(self.emg_gaps),
             "imu_gaps": len(self.imu_gaps),
             "emg_missing_samples_estimate": int(sum(g.missing_samples for g in self.emg_gaps)),
