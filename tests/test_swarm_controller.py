@@ -205,8 +205,9 @@ def triangle_case():
     return goal, graph, scan
 
 
-@settings(max_examples=4, deadline=None)
-@given(seed=st.integers(0, 10_000), fraction=st.sampled_from([0.05, 0.5, 0.9]))
+@pytest.mark.parametrize("fraction", [0.05, 0.5, 0.9])
+@settings(max_examples=2, deadline=None)
+@given(seed=st.integers(0, 10_000))
 def test_inside_exact_bound_reaches_formation_and_centroid(triangle_case, seed, fraction):
     goal, graph, scan = triangle_case
     kp = fraction * scan.kp_max
