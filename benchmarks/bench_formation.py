@@ -54,7 +54,7 @@ def main() -> dict:
         shapely.prepare(polygon)
         lo, hi = np.min(vertices, axis=0), np.max(vertices, axis=0)
         sample = np.random.default_rng(1).uniform(lo, hi, size=(M, 2))
-        t_base, _ = _best_of(lambda: shapely.contains_xy(polygon, sample[:, 0], sample[:, 1]))
+        t_base, _ = _best_of(lambda p=polygon, s=sample: shapely.contains_xy(p, s[:, 0], s[:, 1]))
         t_fill, fill = _best_of(lambda v=vertices: fill_polygon(v, M))
         met = t_fill < TARGET_SECONDS
         results[name] = {"fill_s": t_fill, "baseline_s": t_base, "ratio": t_fill / t_base, "met": met,

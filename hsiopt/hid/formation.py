@@ -251,7 +251,7 @@ def _r2_phases(count: int) -> tuple[tuple[float, float], ...]:
 #: point on the anchor (the centroid when it lies in the polygon), which keeps mirror-symmetric
 #: shapes symmetric; the rest are well-spread (R2 sequence) phases that break the coincidences
 #: (mirror pairs, whole rows along horizontal edges) that make the count jump over M.
-GRID_PHASES: tuple[tuple[float, float], ...] = _r2_phases(8)
+GRID_PHASES: tuple[tuple[float, float], ...] = _r2_phases(5)
 
 #: Default cap on grid counts evaluated over all phases before falling back to the tie-break rule.
 MAX_EVALUATIONS = 200
