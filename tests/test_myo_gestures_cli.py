@@ -1,0 +1,140 @@
+"""``hsiopt gestures synth/train/decode``: JSON contract, accuracy end to end, one-line errors."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hsiopt.cli import main
+from hsiopt.myo.samples import GESTURES
+
+
+def run(capsys, *argv):
+    status = main(list(argv))
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    root = tmp_path_factory.mktemp("gestures_cli")
+    calib, live, model = root / "calib.csv", root / "live.csv", root / "model.json"
+    truth = root / "truth.json"
+    assert main(["gestures", "synth", str(calib), "--calibration", "--seed", "1",
+                 "--session-seed", "5"]) == 0
+    assert main(["gestures", "synth", str(live), "--seconds", "40", "--seed", "2",
+                 "--session-seed", "5", "--truth", str(truth)]) == 0
+    assert main(["gestures", "train", str(calib), "-o", str(model)]) == 0
+    return {"root": root, "calib": calib, "live": live, "model": model, "truth": truth}
+
+
+def test_synth_writes_hsiopt_emg_csv(files, capsys):
+    lines = files["live"].read_text().splitlines()
+    assert lines[0] == "t,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7"
+    assert len(lines) == 1 + 40 * 200
+    values = np.array([[int(v) for v in line.split(",")[1:]] for line in lines[1:50]])
+    assert values.shape == (49, 8) and values.min() >= -128 and values.max() <= 127
+    status, out, _ = run(capsys, "gestures", "synth", str(files["root"] / "x.csv"), "--seconds",
+                         "2", "--json")
+    assert status == 0 and json.loads(out)["samples"] == 400
+
+
+def test_train_json(files, capsys):
+    status, out, _ = run(capsys, "gestures", "train", str(files["calib"]), "-o",
+                         str(files["root"] / "m2.json"), "--features", "mean_std", "--covariance",
+                         "diag", "--window", "1", "--shift", "0.2", "--json")
+    assert status == 0
+    payload = json.loads(out)
+    assert payload["gestures"] == list(GESTURES)
+    assert payload["features"] == "mean_std"
+    assert set(payload["labelled_frames"]) == set(GESTURES)
+    saved = json.loads((files["root"] / "m2.json").read_text())
+    assert saved["feature_settings"]["window_s"] == 1.0
+    assert np.asarray(saved["means"]).shape == (5, 16)
+
+
+def test_decode_json_contract_and_accuracy(files, capsys):
+    status, out, _ = run(capsys, "gestures", "decode", str(files["model"]), str(files["live"]),
+                         "--json")
+    assert status == 0
+    payload = json.loads(out)
+    assert payload["gestures"] == list(GESTURES)
+    frames = payload["frames"]
+    assert len(frames) == (40 * 200 - 100) // 20 + 1  # 0.5 s windows every 0.1 s
+    assert frames[0]["t"] == pytest.approx(0.5)
+    assert all(set(f) == {"t", "gesture", "posterior"} for f in frames)
+    for f in frames:
+        assert f["gesture"] in GESTURES
+        assert sum(f["posterior"]) == pytest.approx(1.0, abs=1e-5)
+        assert GESTURES[int(np.argmax(f["posterior"]))] == f["gesture"]
+    # against the truth file: gesture at the middle of each window
+    segments = json.loads(files["truth"].read_text())["segments"]
+
+    def truth_at(t):
+        return next(s["gesture"] for s in segments if s["start"] <= t < s["end"])
+
+    hits = [f["gesture"] == truth_at(f["t"] - 0.25) for f in frames]
+    assert np.mean(hits) >= 0.85
+
+
+def test_decode_text_lists_runs(files, capsys):
+    status, out, _ = run(capsys, "gestures", "decode", str(files["model"]), str(files["live"]))
+    assert status == 0
+    assert out.splitlines()[0].startswith(f"{(40 * 200 - 100) // 20 + 1} frames")
+
+
+def test_decode_plain_8_column_csv(files, capsys, tmp_path):
+    rows = [line.split(",", 1)[1] for line in files["live"].read_text().splitlines()[1:1001]]
+    plain = tmp_path / "plain.csv"
+    plain.write_text("\n".join(rows) + "\n")
+    status, out, _ = run(capsys, "gestures", "decode", str(files["model"]), str(plain), "--json")
+    assert status == 0 and len(json.loads(out)["frames"]) == (1000 - 100) // 20 + 1
+
+
+def one_line_error(capsys, *argv, match):
+    status, out, err = run(capsys, *argv)
+    assert status == 2, (out, err)
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert match in err, err
+
+
+def test_bad_input_is_one_line_exit_2(files, capsys, tmp_path):
+    model, live = str(files["model"]), str(files["live"])
+    one_line_error(capsys, "gestures", "decode", model, str(tmp_path / "nope.csv"), match="nope")
+    one_line_error(capsys, "gestures", "decode", str(tmp_path / "nope.json"), live, match="nope")
+    nan = tmp_path / "nan.csv"
+    nan.write_text("1,2,3,4,5,6,7,8\n1,2,nan,4,5,6,7,8\n")
+    one_line_error(capsys, "gestures", "decode", model, str(nan), match="line 2")
+    cols = tmp_path / "cols.csv"
+    cols.write_text("1,2,3,4,5,6,7\n")
+    one_line_error(capsys, "gestures", "train", str(cols), "-o", str(tmp_path / "m.json"),
+                   match="columns")
+    short = tmp_path / "short.csv"
+    short.write_text("1,2,3,4,5,6,7,8\n" * 50)
+    one_line_error(capsys, "gestures", "decode", model, str(short), match="too short")
+    one_line_error(capsys, "gestures", "train", str(short), "-o", str(tmp_path / "m.json"),
+                   match="too short")
+    one_line_error(capsys, "gestures", "train", str(files["calib"]), "-o",
+                   str(tmp_path / "m.json"), "--order", "fist,spread,punch,wave_down,rest",
+                   match="punch")
+    one_line_error(capsys, "gestures", "train", str(files["calib"]), "-o",
+                   str(tmp_path / "m.json"), "--features", "bogus", match="bogus")
+    damaged = tmp_path / "damaged.json"
+    damaged.write_text(files["model"].read_text()[:300])
+    one_line_error(capsys, "gestures", "decode", str(damaged), live, match="not a JSON")
+    foreign = tmp_path / "foreign.json"
+    foreign.write_text('{"format": "other", "format_version": 1}')
+    one_line_error(capsys, "gestures", "decode", str(foreign), live, match="format")
+
+
+def test_subprocess_error_and_help():
+    result = subprocess.run([sys.executable, "-m", "hsiopt", "gestures", "decode", "missing.json",
+                             "missing.csv"], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert result.stderr.startswith("hsiopt gestures decode: error:")
+    result = subprocess.run([sys.executable, "-m", "hsiopt", "gestures", "--help"],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0 and "train" in result.stdout and "decode" in result.stdout
