@@ -275,6 +275,16 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
         "final_centroid_error": float(result.centroid_error[-1]),
         "paper_switches_1based": [[2, 1, 2], [7, 2, 3]],
     }
+    # the paper's switching with 0.6x drawn shapes (see docs/planner.md)
+    from hsiopt.scenario import load_scenario
+
+    small = load_scenario(Path(__file__).resolve().parents[1] / "examples"
+                          / "scenario_paper_switching.json").plan()
+    summary["paper_case_shapes_x0.6"] = {
+        "sequential_modes_1based": (small.modes + 1).tolist(),
+        "sequential_switches_1based": [[l, a + 1, b + 1] for l, a, b in small.switch_steps()],
+        "scales": [s.state.scale for s in small.steps],
+    }
     (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False))
     return summary
 

@@ -168,3 +168,15 @@ def test_help_does_not_import_heavy_modules():
             "print(bad)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_paper_switching_is_reproduced_with_smaller_drawn_shapes():
+    """docs/planner.md: with the shapes at 0.6x, the switches are the paper's (1->2 at l=2, 2->3 at l=7)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    plan = load_scenario(root / "examples/scenario_paper_switching.json").plan()
+    assert plan.modes.tolist() == [0, 1, 1, 1, 1, 1, 2, 2]
+    assert plan.switch_steps() == [(2, 0, 1), (7, 1, 2)]
+    paper = load_scenario(root / "examples/scenario_paper.json").plan()
+    assert paper.switch_steps() == [(1, 0, 1), (4, 1, 2)]
