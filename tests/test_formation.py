@@ -123,6 +123,9 @@ def test_validate_drops_closing_and_duplicate_vertices_and_orients_ccw():
         ([(0, 0), (1, 1), (1, 0), (0, 1)], SelfIntersectingPolygonError, "(0.5, 0.5)"),
         ([(0, 0), (4, 0), (4, 4), (2, 0), (0, 4)], SelfIntersectingPolygonError, "touches itself at (2, 0)"),
         ([(0, 0), (1, 0), (0, 1e200)], PolygonRangeError, "vertex 3"),
+        ([(1e8, 1e8), (1e8 + 1e-2, 1e8), (1e8, 1e8 + 1e-2)], PolygonRangeError, "too small"),
+        (Polygon([(0, 0), (4, 0), (0, 4)], [[(0.5, 0.5), (1, 0.5), (0.5, 1)]]),
+         InvalidVerticesError, "holes"),
         ([[0, 0, 0], [1, 0, 0], [0, 1, 0]], InvalidVerticesError, "(n, 2)"),
         ([("a", "b"), (1, 0), (0, 1)], InvalidVerticesError, "numbers"),
     ],
@@ -132,6 +135,11 @@ def test_each_validation_failure_has_its_own_error(vertices, error, words):
         validate_polygon(vertices)
     assert isinstance(info.value, PolygonError)
     assert words in str(info.value)
+
+
+def test_shapely_polygon_input_is_accepted():
+    v = validate_polygon(Polygon(L_SHAPE))  # closed exterior ring, CCW or not
+    assert v.shape == (6, 2) and polygon_area(v) == pytest.approx(Polygon(L_SHAPE).area)
 
 
 def test_self_intersection_message_names_the_crossing_edges():

@@ -85,6 +85,9 @@ class SelfIntersectingPolygonError(PolygonError):
 #: Largest accepted absolute coordinate (squares of coordinates must stay far from overflow).
 MAX_COORDINATE = 1e150
 
+#: Smallest accepted bounding-box extent relative to the largest absolute coordinate.
+MIN_RELATIVE_EXTENT = 1e-9
+
 #: Relative area below which a polygon counts as degenerate: area <= tol * (bounding-box diagonal)^2.
 DEGENERATE_AREA_TOL = 1e-14
 
@@ -133,7 +136,8 @@ def validate_polygon(vertices) -> np.ndarray:
 
     1. ``vertices`` is an (n, 2) array of numbers (:class:`InvalidVerticesError`);
     2. every coordinate is finite (:class:`NonFiniteVertexError`, naming the 1-based vertex) and
-       at most :data:`MAX_COORDINATE` in magnitude (:class:`PolygonRangeError`);
+       at most :data:`MAX_COORDINATE` in magnitude (:class:`PolygonRangeError`; also raised when
+       the extent is below ``1e-9`` times the largest coordinate, beyond float resolution);
     3. repeated vertices are dropped: a closing vertex equal to the first one, and consecutive
        exact duplicates; then at least 3 distinct vertices must remain (:class:`TooFewVerticesError`);
     4. the vertices are not all collinear (:class:`DegeneratePolygonError`);
@@ -148,8 +152,9 @@ def validate_polygon(vertices) -> np.ndarray:
 
     Parameters
     ----------
-    vertices : array_like, shape (n, 2)
-        Polygon vertices in drawing order, in any units.
+    vertices : array_like, shape (n, 2), or shapely Polygon
+        Polygon vertices in drawing order, in any units (a shapely Polygon without holes is
+        accepted and its exterior ring used).
 
     Returns
     -------
@@ -162,6 +167,12 @@ def validate_polygon(vertices) -> np.ndarray:
     DegeneratePolygonError, SelfIntersectingPolygonError
         All subclasses of :class:`hsiopt.errors.PolygonError` (itself an ``InputError``/``ValueError``).
     """
+    if hasattr(vertices, "exterior") and hasattr(vertices, "interiors"):  # a shapely Polygon
+        if len(vertices.interiors):
+            raise InvalidVerticesError(
+                f"polygon has {len(vertices.interiors)} holes; only polygons without holes are supported"
+            )
+        vertices = np.asarray(vertices.exterior.coords)
     try:
         v = np.array(vertices, dtype=float)
     except (TypeError, ValueError):
@@ -200,6 +211,13 @@ def validate_polygon(vertices) -> np.ndarray:
 
     extent = float(np.max(np.ptp(v, axis=0)))
     diag2 = float(np.sum(np.ptp(v, axis=0) ** 2))
+    magnitude = float(np.max(np.abs(v)))
+    if 0 < extent < MIN_RELATIVE_EXTENT * magnitude:
+        raise PolygonRangeError(
+            f"polygon extent {_fmt(extent)} is too small for float precision at coordinates of "
+            f"magnitude {_fmt(magnitude)} (needs extent >= {MIN_RELATIVE_EXTENT:g} x |coordinates|); "
+            "translate it closer to the origin"
+        )
     hull_area = MultiPoint(v - v[0]).convex_hull.area
     if not hull_area > DEGENERATE_AREA_TOL * diag2:
         raise DegeneratePolygonError(
