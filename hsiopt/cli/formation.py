@@ -9,7 +9,7 @@ from hsiopt.cli._common import add_json_flag, emit, positive_int
 DESCRIPTION = """\
 Fill a polygon with exactly M agent slots on a uniform square grid (Problem 2 of the paper) and
 print the centred slots z (sum z_i = 0), the grid spacing and the offset (raw = z + offset).
-The polygon keeps its units. Points on the boundary count as inside.
+The polygon keeps its units. Slots lie strictly inside (grid points on the boundary are not used).
 """
 
 EPILOG = """\
