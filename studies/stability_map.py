@@ -16,6 +16,8 @@ Files written into ``out_dir``:
 * ``bound_vs_exact.png`` + ``bound_vs_exact.csv`` -- k_p bound and exact k_p_max vs nu, per alpha;
   also rho at the paper's gains (alpha = 0.15, k_p = 0.03) vs nu;
 * ``spectral_radius_vs_kp.png`` + ``spectral_radius_vs_kp.csv`` -- rho(k_p) at nu = 10, 40, 150;
+* ``error_traces.png`` + ``error_traces.csv`` -- e^f(t) and e^c(t) from one random start (seeded)
+  at nu = 40 for several stable k_p: larger k_p is stable but not faster;
 * ``summary.json`` -- the returned summary (format version 1).
 """
 
@@ -43,7 +45,7 @@ def _write_csv(path: Path, header: list[str], rows: list[list]) -> None:
 
 
 def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
-    """Run the study; returns a JSON-able summary (``seed`` is unused: the study is deterministic).
+    """Run the study; returns a JSON-able summary (``seed`` draws the start of the error traces).
 
     ``quick`` uses the paper's 3 radii, alpha = 0.15 only and coarse scans (a few seconds).
     """
@@ -54,6 +56,12 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
 
     from hsiopt.graphs.disk import disk_graph
     from hsiopt.hid.formation import fill_polygon
+    from hsiopt.swarm.controller import (
+        ControllerGains,
+        FormationGoal,
+        execute_goal,
+        initial_state,
+    )
     from hsiopt.swarm.stability import (
         kp_stability_scan,
         spectral_radius,
@@ -158,6 +166,41 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
     fig.savefig(out / "spectral_radius_vs_kp.png", dpi=120)
     plt.close(fig)
 
+    # ------------------------------------------------------------------ figure 3
+    trace_radius = 40.0
+    sel = (table[:, 0] == PAPER_ALPHA) & (table[:, 1] == trace_radius)
+    kp_limit = float(table[sel, 8][0])
+    trace_kps = [PAPER_KP, 0.1, 0.3, 0.6, round(0.9 * kp_limit, 3)]
+    n_steps = 300 if quick else 800
+    goal = FormationGoal(positions, centroid=(0.0, 0.0), radius=trace_radius)
+    rng = np.random.default_rng(seed)
+    extent = float(np.abs(positions).max())
+    p0 = rng.uniform(-extent, extent, size=positions.shape)
+    trace_rows, settle = [], {}
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.0), sharex=True)
+    for k, kp in enumerate(trace_kps):
+        _, trace = execute_goal(initial_state(p0), goal, ControllerGains(PAPER_ALPHA, kp),
+                                steps=n_steps)
+        ef, ec = trace.formation_error, trace.centroid_error
+        below = np.nonzero(ef <= 1e-3 * ef[0])[0]
+        settle[str(kp)] = int(below[0]) if below.size else None
+        trace_rows += [[kp, t, float(ef[t]), float(ec[t])] for t in range(n_steps + 1)]
+        steps_axis = np.arange(n_steps + 1)
+        ax1.semilogy(steps_axis, np.maximum(ef, 1e-16), color=colors[k], label=f"$k_p$ = {kp}")
+        ax2.semilogy(steps_axis, np.maximum(ec, 1e-16), color=colors[k], label=f"$k_p$ = {kp}")
+    _write_csv(out / "error_traces.csv", ["kp", "step", "formation_error", "centroid_error"],
+               trace_rows)
+    ax1.set_title(rf"formation error $e^f$ ($\nu$ = {trace_radius:g}, $\alpha$ = 0.15)")
+    ax2.set_title(r"centroid error $e^c$")
+    for ax in (ax1, ax2):
+        ax.set_xlabel("controller step t")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.set_ylim(bottom=1e-12)
+    ax1.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "error_traces.png", dpi=120)
+    plt.close(fig)
+
     paper = table[table[:, 0] == PAPER_ALPHA]
     summary = {
         "format_version": 1,
@@ -171,6 +214,7 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
         "min_ratio_exact_over_bound": float(np.min(table[:, 8] / table[:, 7])),
         "all_stable_sets_intervals": bool(all(r[10] for r in rows)),
         "paper_gains_stable_everywhere": bool(np.all(paper[:, 9] < 1.0)),
+        "steps_to_1e-3_formation_error_nu_40": settle,
         "seed": seed,
         "quick": quick,
     }

@@ -12,7 +12,8 @@ from studies import stability_map
 def test_stability_map_quick(tmp_path):
     summary = stability_map.main(str(tmp_path), seed=0, quick=True)
     for name in ("bound_vs_exact.png", "bound_vs_exact.csv", "spectral_radius_vs_kp.png",
-                 "spectral_radius_vs_kp.csv", "summary.json"):
+                 "spectral_radius_vs_kp.csv", "error_traces.png", "error_traces.csv",
+                 "summary.json"):
         assert (tmp_path / name).stat().st_size > 0
     assert json.loads((tmp_path / "summary.json").read_text()) == summary
     with (tmp_path / "bound_vs_exact.csv").open() as handle:
@@ -28,3 +29,5 @@ def test_stability_map_quick(tmp_path):
     d1 = 1 - (1 - 0.15 * m / (m - 1)) ** 2
     assert float(rows[-1]["theorem_bound"]) == pytest.approx(d1 / 2, rel=1e-9)
     assert summary["paper_gains_stable_everywhere"] is True
+    # every stable k_p in the trace figure brings e^f down by 1e-3 within the quick run
+    assert all(v is not None for v in summary["steps_to_1e-3_formation_error_nu_40"].values())
