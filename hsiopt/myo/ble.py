@@ -32,7 +32,8 @@ it arrived); if later, the offset follows a fraction ``gain`` of the lag per pac
 burst latency without jitter. If a packet arrives more than ``gap_seconds`` later than predicted,
 samples were lost (or the link stalled): a *gap* is counted, the number of missing samples is
 estimated from the lag, and the clock re-anchors at the arrival, so times stay true across the gap.
-Times are seconds since :meth:`MyoBleSource.start` on ``time.monotonic``, non-decreasing.
+Times are seconds since :meth:`MyoBleSource.start` on ``time.monotonic`` (wall-clock time of t = 0:
+``stream_start_utc``), non-decreasing.
 
 Counters (:meth:`MyoBleSource.counters`): EMG/IMU packets, malformed packets dropped (wrong length;
 counted and skipped, never fatal), gaps and estimated lost samples per stream, disconnects,
@@ -52,6 +53,7 @@ response=True)``, ``start_notify(uuid, callback(sender, data))``, ``stop_notify`
 from __future__ import annotations
 
 import asyncio
+import datetime as _dt
 import logging
 import queue
 import threading
@@ -339,6 +341,8 @@ class MyoBleSource:
             "queue_overflow_dropped": 0,
         }
         self._t0 = 0.0
+        #: wall-clock (UTC, ISO 8601) of t = 0 of the sample times
+        self.stream_start_utc: str | None = None
         self._thread: threading.Thread | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._ready = threading.Event()
@@ -365,6 +369,7 @@ class MyoBleSource:
                 raise self._fatal
             return self
         self._t0 = self._clock()
+        self.stream_start_utc = _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
         self._thread = threading.Thread(target=self._thread_main, name="myo-ble", daemon=True)
         self._thread.start()
         self._ready.wait(self.scan_timeout + self.connect_timeout + 10.0)
@@ -429,6 +434,7 @@ class MyoBleSource:
         """What a recording's metadata file needs: device, firmware, modes, rates, counters."""
         return {
             "source": "ble",
+            "stream_start_utc": self.stream_start_utc,
             "device_address": self.address,
             "firmware": None if self.firmware is None else self.firmware.as_dict(),
             "battery_percent": self.battery,

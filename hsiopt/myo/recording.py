@@ -314,6 +314,11 @@ class Recorder:
         self._timer = threading.Thread(target=self._flush_loop, name="recorder-flush", daemon=True)
         self._timer.start()
 
+    @property
+    def duration(self) -> float:
+        """Sample time from the first to the last sample written so far, s."""
+        return 0.0 if self._first_t is None else max(self._last_t - self._first_t, 0.0)
+
     def update_metadata(self, **entries: Any) -> None:
         """Add or replace metadata entries (written at the next flush)."""
         with self._lock:
@@ -427,9 +432,7 @@ class Recorder:
         meta = self.metadata
         meta.setdefault("closed", False)
         meta["samples"] = {"emg": self.emg_samples, "imu": self.imu_samples}
-        meta["duration_s"] = (
-            0.0 if self._first_t is None else max(self._last_t - self._first_t, 0.0)
-        )
+        meta["duration_s"] = self.duration
         if self._counters is not None:
             try:
                 meta["counters"] = dict(self._counters())
@@ -471,8 +474,7 @@ def record_source(
     return {
         "emg_samples": recorder.emg_samples,
         "imu_samples": recorder.imu_samples,
-        "duration_s": recorder.metadata.get("duration_s", 0.0)
-        if recorder._first_t is None else recorder._last_t - recorder._first_t,
+        "duration_s": recorder.duration,
     }
 
 
