@@ -81,28 +81,10 @@ def _blas_limit(n_agents: int):
 
 
 # ----------------------------------------------------------------------------------- lambda2
-def _second_smallest_symmetric(matrix: sp.spmatrix) -> float:
-    m = matrix.shape[0]
-    if m < 2:
-        return 0.0
-    if m <= DENSE_LIMIT:
-        values = sla.eigvalsh(matrix.toarray(), subset_by_index=[0, 1])
-        return float(values[1])
-    from scipy.sparse.linalg import eigsh
-
-    # smallest eigenvalues of a PSD matrix with spectrum in [0, 2]: largest of 2I - M
-    shifted = (2.0 * sp.identity(m) - matrix).tocsr()
-    values = eigsh(shifted, k=2, which="LA", return_eigenvectors=False, tol=1e-10)
-    return float(2.0 - np.sort(values)[0])
-
-
 def _lambda2(graph: DiskGraph) -> tuple[float, float]:
-    """lambda2 of L^N and of L^W (hsiopt.graphs.spectral when present, else dense/ARPACK here)."""
-    try:
-        from hsiopt.graphs.spectral import lambda2_metropolis, lambda2_normalized
-    except ImportError:
-        return (_second_smallest_symmetric(graph.normalized_laplacian),
-                _second_smallest_symmetric(graph.metropolis_laplacian))
+    """lambda2 of L^N and of L^W from :mod:`hsiopt.graphs.spectral` (dense or sparse solver)."""
+    from hsiopt.graphs.spectral import lambda2_metropolis, lambda2_normalized
+
     return float(lambda2_normalized(graph)), float(lambda2_metropolis(graph))
 
 
