@@ -13,6 +13,10 @@ import pkgutil
 
 from hsiopt.cli._common import add_json_flag, emit, nonnegative_int, positive_float
 
+#: ``myo record --seconds S`` on a live band also stops S + this many wall-clock seconds after the
+#: start, even if the band went silent (out of range and reconnecting).
+_STOP_MARGIN_S = 10.0
+
 
 def build_myo_group(subparsers):
     """Add the ``myo`` group parser; return its sub-subparsers (for extension hooks)."""
@@ -120,7 +124,7 @@ def run_record(args) -> int:
     timer = None
     if ble is not None and seconds is not None:
         # stop even if no sample arrives (e.g. the band is out of range and reconnecting)
-        timer = threading.Timer(seconds + 2.0, ble.close)
+        timer = threading.Timer(seconds + _STOP_MARGIN_S, ble.close)
         timer.daemon = True
         timer.start()
     interrupted = False
