@@ -1,0 +1,193 @@
+"""How much algebraic-redundancy pruning shrinks the switched Riccati sets, and what it costs.
+
+On random switched LQR instances (3 states, 3 modes, 1 input, open-loop unstable modes with
+spectral radius 1.2, ``Q_f = I``; :func:`hsiopt.dslqr.problem.random_problem`) this study computes
+
+* the exact switched Riccati sets (``|H_k| = 3^k`` unless matrices coincide),
+* the pruned sets for several eps, additive (``P + eps I``) and relative (``(1 + eps) P``),
+  eps = 0 being the redundancy-free set with the same value function,
+
+and for every run the relaxed value ``V^eps``, the pruned policy's true cost ``J^pi``, the
+optimum ``V*`` (exact method) and the Bellman-SDP lower bound.
+
+Files written into ``out_dir``:
+
+* ``set_sizes.png`` + ``set_sizes.csv`` -- ``|H_k|`` vs ``k`` (mean over instances, log scale);
+* ``suboptimality.png`` + ``suboptimality.csv`` -- ``(V^eps - V*)/V*`` and ``(J^pi - V*)/V*`` vs
+  eps (mean and max over instances), plus run time vs eps;
+* ``summary.json`` -- the returned summary (format version 1).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+FORMAT_VERSION = 1
+
+
+def _write_csv(path: Path, header: list[str], rows: list[list]) -> None:
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        writer.writerows(rows)
+
+
+def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
+    """Run the study and return a JSON-able summary.
+
+    Parameters
+    ----------
+    out_dir : path-like
+        Directory for the figures and tables (created if missing).
+    seed : int
+        Seed of the random instances (instance ``j`` uses ``seed + j``).
+    quick : bool
+        2 instances, N = 4, fewer eps (seconds instead of minutes).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
+
+    from hsiopt.dslqr.certificates import bellman_lower_bound
+    from hsiopt.dslqr.problem import random_problem
+    from hsiopt.dslqr.solve import solve
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if quick:
+        n_instances, horizon = 2, 4
+        additive = [0.0, 0.05, 0.5]
+        relative = [0.05]
+    else:
+        n_instances, horizon = 4, 8
+        additive = [0.0, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0]
+        relative = [0.003, 0.01, 0.03, 0.1, 0.3]
+    runs = [("additive", e) for e in additive] + [("relative", e) for e in relative]
+
+    sizes_rows, sub_rows, per_instance = [], [], []
+    exact_sizes = np.zeros((n_instances, horizon + 1))
+    run_sizes = {run: np.zeros((n_instances, horizon + 1)) for run in runs}
+    sub_value = {run: np.zeros(n_instances) for run in runs}
+    sub_policy = {run: np.zeros(n_instances) for run in runs}
+    seconds = {run: np.zeros(n_instances) for run in runs}
+    for j in range(n_instances):
+        problem = random_problem(n_states=3, n_modes=3, horizon=horizon, seed=seed + j)
+        exact = solve(problem, "exact")
+        v_star = exact.value
+        lb = bellman_lower_bound(problem)
+        exact_sizes[j] = exact.set_sizes
+        per_instance.append({"seed": seed + j, "v_star": v_star, "lower_bound": lb,
+                             "exact_modes": exact.modes.tolist(),
+                             "exact_seconds": exact.seconds})
+        for run in runs:
+            rule, eps = run
+            start = time.perf_counter()
+            sol = solve(problem, "pruned", eps=eps, relative=(rule == "relative"))
+            seconds[run][j] = time.perf_counter() - start
+            run_sizes[run][j] = sol.set_sizes
+            sub_value[run][j] = (sol.value - v_star) / v_star
+            sub_policy[run][j] = (sol.policy_cost - v_star) / v_star
+            sub_rows.append([seed + j, rule, eps, v_star, lb, sol.value, sol.policy_cost,
+                             sol.w_n, sub_value[run][j], sub_policy[run][j],
+                             sol.set_sizes[-1], seconds[run][j]])
+    for k in range(horizon + 1):
+        row = [k, float(exact_sizes[:, k].mean())]
+        row += [float(run_sizes[run][:, k].mean()) for run in runs]
+        sizes_rows.append(row)
+    size_header = ["k", "exact"] + [f"{rule}_eps_{eps:g}" for rule, eps in runs]
+    _write_csv(out / "set_sizes.csv", size_header, sizes_rows)
+    _write_csv(out / "suboptimality.csv",
+               ["seed", "rule", "eps", "v_star", "lower_bound", "v_eps", "policy_cost", "w_n",
+                "rel_subopt_value", "rel_subopt_policy", "final_set_size", "seconds"], sub_rows)
+
+    # figure 1: set sizes
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    ks = np.arange(horizon + 1)
+    ax.semilogy(ks, exact_sizes.mean(axis=0), "k-o", label="exact (no pruning)")
+    cmap = plt.get_cmap("viridis")
+    for idx, eps in enumerate(additive):
+        ax.semilogy(ks, run_sizes[("additive", eps)].mean(axis=0), "-s", ms=4,
+                    color=cmap(idx / max(1, len(additive) - 1)),
+                    label=("eps = 0 (redundancy-free)" if eps == 0 else f"additive eps = {eps:g}"))
+    for eps in relative:
+        ax.semilogy(ks, run_sizes[("relative", eps)].mean(axis=0), "--^", ms=4, color="tab:red",
+                    alpha=0.4 + 0.6 * (relative.index(eps) + 1) / len(relative),
+                    label=f"relative eps = {eps:g}")
+    ax.set_xlabel("steps to go k")
+    ax.set_ylabel("|H_k| (mean over instances)")
+    ax.set_title(f"Switched Riccati set sizes, 3 states, 3 modes, {n_instances} random instances")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(out / "set_sizes.png", dpi=130)
+    plt.close(fig)
+
+    # figure 2: suboptimality and time vs eps
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4.2))
+    floor = 1e-12
+    colors = {"additive": "tab:blue", "relative": "tab:red"}
+    for rule, marker in (("additive", "o"), ("relative", "^")):
+        eps_list = [e for r, e in runs if r == rule and e > 0]
+        if not eps_list:
+            continue
+        val = [max(floor, float(sub_value[(rule, e)].mean())) for e in eps_list]
+        pol = [max(floor, float(sub_policy[(rule, e)].mean())) for e in eps_list]
+        color = colors[rule]
+        ax1.loglog(eps_list, val, "-" + marker, color=color, label=f"{rule}: (V^eps - V*)/V*")
+        ax1.loglog(eps_list, pol, "--" + marker, color=color, mfc="white",
+                   label=f"{rule}: (J^pi - V*)/V*")
+        ax2.loglog(eps_list, [float(seconds[(rule, e)].mean()) for e in eps_list], "-" + marker,
+                   color=color, label=rule)
+    for axis in (ax1, ax2):
+        axis.xaxis.set_minor_formatter(NullFormatter())
+        axis.yaxis.set_minor_formatter(NullFormatter())
+    if 0.0 in additive:
+        ax2.axhline(float(seconds[("additive", 0.0)].mean()), color="k", ls=":",
+                    label="eps = 0")
+    ax1.set_xlabel("eps")
+    ax1.set_ylabel(f"relative suboptimality (mean; floor {floor:g})")
+    ax1.set_title("Cost of the relaxation")
+    ax1.grid(True, which="both", alpha=0.3)
+    ax1.legend(fontsize=7)
+    ax2.set_xlabel("eps")
+    ax2.set_ylabel("pruned solve time (s, mean)")
+    ax2.set_title("Run time")
+    ax2.grid(True, which="both", alpha=0.3)
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "suboptimality.png", dpi=130)
+    plt.close(fig)
+
+    summary = {
+        "format_version": FORMAT_VERSION,
+        "study": "dslqr_pruning",
+        "seed": seed,
+        "quick": quick,
+        "instances": n_instances,
+        "horizon": horizon,
+        "per_instance": per_instance,
+        "final_set_size_exact": float(exact_sizes[:, -1].mean()),
+        "final_set_size": {f"{r}_eps_{e:g}": float(run_sizes[(r, e)][:, -1].mean())
+                           for r, e in runs},
+        "max_rel_subopt_value": {f"{r}_eps_{e:g}": float(sub_value[(r, e)].max())
+                                 for r, e in runs},
+        "max_rel_subopt_policy": {f"{r}_eps_{e:g}": float(sub_policy[(r, e)].max())
+                                  for r, e in runs},
+        "mean_seconds": {f"{r}_eps_{e:g}": float(seconds[(r, e)].mean()) for r, e in runs},
+        "lb_fraction_of_v_star": [p["lower_bound"] / p["v_star"] for p in per_instance],
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+if __name__ == "__main__":
+    from studies._runner import run_module_main
+
+    run_module_main(main, "dslqr_pruning")

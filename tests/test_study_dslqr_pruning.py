@@ -1,0 +1,36 @@
+"""The dslqr_pruning study runs in quick mode and writes consistent figures and numbers."""
+
+import csv
+import json
+
+import numpy as np
+
+from studies import dslqr_pruning
+
+
+def test_dslqr_pruning_quick(tmp_path):
+    summary = dslqr_pruning.main(str(tmp_path), seed=0, quick=True)
+    for name in ("set_sizes.png", "set_sizes.csv", "suboptimality.png", "suboptimality.csv",
+                 "summary.json"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert json.loads((tmp_path / "summary.json").read_text()) == summary
+    with (tmp_path / "set_sizes.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    horizon = summary["horizon"]
+    assert len(rows) == horizon + 1
+    # without pruning the sets hold one matrix per mode sequence (random data: no coincidences)
+    np.testing.assert_allclose([float(r["exact"]) for r in rows], 3.0 ** np.arange(horizon + 1))
+    for row in rows:
+        sizes = [float(v) for k, v in row.items() if k.startswith("additive")]
+        assert float(row["exact"]) >= sizes[0]
+        assert all(a >= b for a, b in zip(sizes, sizes[1:]))  # larger eps, smaller sets
+    with (tmp_path / "suboptimality.csv").open() as handle:
+        runs = list(csv.DictReader(handle))
+    for run in runs:
+        v_star, lb = float(run["v_star"]), float(run["lower_bound"])
+        pol, w_n, v_eps = float(run["policy_cost"]), float(run["w_n"]), float(run["v_eps"])
+        tol = 1e-7 * v_star
+        assert lb <= v_star + tol and v_star <= pol + tol and pol <= w_n + tol
+        assert w_n <= v_eps + tol
+        if float(run["eps"]) == 0.0:
+            assert abs(v_eps - v_star) <= tol
