@@ -181,3 +181,38 @@ def test_joint_dp_equals_brute_force_on_its_grid():
     assert total <= out["dp_value"] * (1 + 1e-12)
     assert out["dp_value"] - dp_scale_cost == pytest.approx(
         sum(_min_cost_on_grid(zs[l], [out["scales"][l]], radii, kappa)[0] for l in (1, 2, 3)))
+
+
+def test_self_intersecting_hid_path_falls_back_to_next_shift_or_refuses():
+    from hsiopt.errors import PolygonError
+    from hsiopt.hid.planner import _hid_with_valid_shapes
+    from hsiopt.hid.shapes import candidate_matches, first_invalid_polygon
+
+    a = np.array([[1.18, 1.44], [0.41, 0.71], [-1.36, 1.05], [-1.59, -0.64], [-0.26, -0.47],
+                  [-0.65, -2.88], [1.56, -0.98]])
+    b = np.array([[1.16, 0.05], [-0.68, -0.43], [0.3, -2.09], [0.82, -0.11]])
+    args = (8, 1.0, 100.0, 1500.0, None, None, "riccati")
+    match, hid, failures = _hid_with_valid_shapes(HIDState(a, 1, 0, [0, 0]),
+                                                  HIDState(b, 1, 0, [0, 0]), *args)
+    best = candidate_matches(a, b)[0]
+    assert failures and failures[0][0] == best.shift != match.shift
+    assert first_invalid_polygon([h.vertices for h in hid.states]) is None
+    c = np.array([[-2.45, 1.35], [-2.19, 0.7], [-0.43, -0.01], [-1.34, -0.04], [1.11, -1.85],
+                  [1.55, -0.89]])
+    d = np.array([[-0.22, 0.97], [-0.78, 2.15], [-0.7, 0.17], [0.93, -2.27], [1.39, -1.67]])
+    with pytest.raises(PolygonError, match="every vertex correspondence"):
+        _hid_with_valid_shapes(HIDState(c, 1, 0, [0, 0]), HIDState(d, 1, 0, [0, 0]), *args)
+
+
+def test_cli_joint_planner_reports_the_sequential_cost(tmp_path, capsys):
+    import json
+
+    from hsiopt.cli import main
+
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    assert main(["plan", str(root / "examples/scenario_small.json"), "--planner", "joint",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["planner"] == "joint"
+    assert out["cost"] <= out["sequential_cost"] * (1 + 1e-12)
+    assert len(out["sequential_modes"]) == len(out["modes"]) == 4
