@@ -121,6 +121,13 @@ def run_record(args) -> int:
         counters = ble.counters
         metadata = ble.metadata()
     recorder = Recorder(args.out_prefix, metadata, fsync=args.fsync, counters=counters)
+    if ble is not None and not args.json:
+        import sys
+
+        length = f"{seconds:g} s" if seconds is not None else "until Ctrl-C"
+        battery = "" if ble.battery is None else f", battery {ble.battery} %"
+        print(f"recording {ble.address} (firmware {ble.firmware}{battery}) to {args.out_prefix}_*: "
+              f"{length}", file=sys.stderr, flush=True)
     timer = None
     if ble is not None and seconds is not None:
         # stop even if no sample arrives (e.g. the band is out of range and reconnecting)
