@@ -3,7 +3,8 @@
 Subcommands: ``record``, ``info``, ``scan``. Other modules add subcommands to this group without
 editing this file: a private module ``hsiopt/cli/_myo_<name>.py`` that defines
 ``register_myo(myo_subparsers)`` is discovered and called by :func:`build_myo_group` (it should set
-``handler`` and ``command_path="myo <name>"`` on its parser, like the ones below).
+``handler`` and ``command_path="myo <name>"`` on its parser, like the ones below, and import only
+the standard library at top level, so that ``hsiopt --help`` stays fast).
 """
 
 from __future__ import annotations

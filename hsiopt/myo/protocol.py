@@ -9,17 +9,14 @@ UUIDs
 Myo characteristics are 128-bit UUIDs ``d506XXXX-a904-deb9-4748-2c7f4a124842`` where ``XXXX`` is a
 16-bit short id (:func:`myo_uuid`). The ones this toolkit uses:
 
-=====================  ======  =======================================================
-name                   short   use
-=====================  ======  =======================================================
-control service        0x0001  advertised; scanned for
-firmware version       0x0201  read, 8 bytes (:func:`parse_firmware_version`)
-command                0x0401  write with response (the ``*_command`` builders)
-IMU data               0x0402  notify, 20 bytes at 50 Hz (:func:`parse_imu_notification`)
-classifier event       0x0103  indicate (not used: the on-board classifier stays off)
-EMG data 0..3          0x0105, 0x0205, 0x0305, 0x0405  notify, 16 bytes each
-battery level          0x2A19  standard Bluetooth SIG characteristic, 1 byte (percent)
-=====================  ======  =======================================================
+- control service ``0x0001``: advertised; scanned for.
+- firmware version ``0x0201``: read, 8 bytes (:func:`parse_firmware_version`).
+- command ``0x0401``: write with response (the ``*_command`` builders).
+- IMU data ``0x0402``: notify, 20 bytes at 50 Hz (:func:`parse_imu_notification`).
+- classifier event ``0x0103``: indicate (not used: the on-board classifier stays off).
+- EMG data ``0x0105``, ``0x0205``, ``0x0305``, ``0x0405``: notify, 16 bytes each
+  (:func:`parse_emg_notification`).
+- battery level ``0x2A19``: the standard Bluetooth SIG characteristic, 1 byte (percent).
 
 Commands are ``[command, payload_length, payload...]``. The deep-sleep command ``04 00`` is
 deliberately *not* built here: a Myo in deep sleep only wakes up on USB power.
