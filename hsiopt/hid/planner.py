@@ -508,6 +508,12 @@ def plan_formation(
     turn = (desired.theta - current.theta + np.pi) % (2 * np.pi) - np.pi
     desired = HIDState(desired.vertices, desired.scale, current.theta + turn, desired.centroid)
     match, hid, _ = _hid_with_valid_shapes(current, desired, horizon, Q, R, Qf, A, B, hid_method)
+    for l, state in enumerate(hid.states):
+        if state.scale <= 0:
+            raise ProblemError(
+                f"the HID drives the scale to {state.scale:.3g} <= 0 at step l = {l}; "
+                "change the HID matrices A, B or the weights"
+            )
     formations, offsets = intermediate_formations(hid.states, int(n_agents), assignment,
                                                   with_offsets=True)
     costs = np.array([
