@@ -295,6 +295,8 @@ def test_cli_record_synthetic_then_info(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["emg_samples"] == 400 and out["imu_samples"] == 100
     assert out["emg_rate_hz"] == pytest.approx(200.0) and out["emg_gaps"] == 0
+    assert main(["myo", "record", str(prefix), "--synthetic", "--seconds", "1"]) == 2
+    assert "exists" in capsys.readouterr().err
     assert main(["myo", "info", str(prefix), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["emg_samples"] == 400 and info["source"] == "synthetic" and info["closed"] is True

@@ -78,6 +78,8 @@ def _add_record(myo_subparsers) -> None:
     parser.add_argument("--scan-timeout", type=positive_float, default=10.0,
                         help="how long to look for the band, s (default 10)")
     parser.add_argument("--fsync", action="store_true", help="fsync the files at every flush")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an existing recording with the same prefix")
     add_json_flag(parser)
     parser.set_defaults(handler=run_record, command_path="myo record")
 
@@ -98,6 +100,12 @@ def run_record(args) -> int:
 
     if args.synthetic and (args.address or args.name):
         raise InputError("--synthetic cannot be combined with --address/--name")
+    if not args.overwrite:
+        from hsiopt.myo.recording import recording_paths
+
+        existing = [str(p) for p in recording_paths(args.out_prefix).values() if p.exists()]
+        if existing:
+            raise InputError(f"{existing[0]} exists: choose another OUT_PREFIX or pass --overwrite")
     seconds = args.seconds
     counters = None
     ble = None
