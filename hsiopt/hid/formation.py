@@ -577,11 +577,14 @@ def fill_polygon(
       (``raw_points = points + offset`` is still covered by the polygon).
     * For each phase of :data:`GRID_PHASES` in order (while fewer than ``max_evaluations`` counts
       have been made): bracket ``[lo, hi]`` around ``h0`` with
-      ``N(lo) >= M > N(hi)`` (grow/shrink by 1.25), then bisect (at most ``max_bisections`` steps,
-      until ``hi / lo - 1 < 1e-10``). The first spacing met with ``N(h) == M`` is returned.
-      Bisection always finds such a spacing when the count changes by one point at a time near the
-      jump it converges to; symmetric shapes and axis-aligned edges make several points cross the
-      boundary together, which is why further phases are tried.
+      ``N(lo) >= M > N(hi)`` (grow/shrink by 1.25), then narrow it with log-log interpolation
+      steps (``N ~ h^-2``) while they find new counts, else bisection (at most ``max_bisections``
+      steps, until ``hi / lo - 1 < min(1e-9, max(1e-12, 1e-7 / M))``). The first spacing met with
+      ``N(h) == M`` is returned. This always finds such a spacing when the count changes by one
+      point at a time near the jump it converges to; symmetric shapes make pairs of points cross the
+      boundary together, which is why further phases are tried. Grid points on a lattice line
+      parallel to an edge (axis-aligned edges, rational slopes such as 8/5) cross together for
+      every phase and spacing; then only the tie-break helps.
     * Tie-break when no phase gives an exact fit: among all evaluated (spacing, phase) pairs take
       the one with the smallest count ``N > M`` (ties: spacing closest to ``h0`` in ratio, then
       the earlier phase), and drop the ``N - M`` grid points closest to the polygon boundary (ties:
@@ -657,16 +660,25 @@ def fill_polygon(
         return n
 
     grow = 1.25
+    # plateaus N = M have relative width ~ 1 / (2M) on average; missing one narrower than rel_tol
+    # has probability ~ 2 M rel_tol <= 2e-7
+    rel_tol = min(1e-9, max(1e-12, 1e-7 / m))
     h_max = 1e3 * (extent + h0)  # beyond this only the anchor (phase 0) can be inside
 
     def search_phase(p: int) -> float | None:
-        """Bracket N(lo) >= M > N(hi) around h0 and bisect; return an exact spacing or None."""
+        """Bracket N(lo) >= M > N(hi) around h0, then narrow it; return an exact spacing or None.
+
+        Narrowing takes a model step (N ~ c h^-2 interpolated in log-log between the bracket ends,
+        kept 1 % away from them) while the steps keep finding new counts, and bisects otherwise,
+        so it lands on a plateau N = M in few counts when there is one and still shrinks the bracket
+        geometrically when it has closed in on a single jump over M.
+        """
         n = count_at(h0, p)
         if n == m:
             return h0
         h = h0
         if n > m:
-            lo = h0
+            lo, n_lo = h0, n
             while True:
                 h *= grow
                 if h > h_max:
@@ -675,11 +687,11 @@ def fill_polygon(
                 if n == m:
                     return h
                 if n < m:
-                    hi = h
+                    hi, n_hi = h, n
                     break
-                lo = h
+                lo, n_lo = h, n
         else:
-            hi = h0
+            hi, n_hi = h0, n
             while True:
                 h /= grow
                 if h < h_min:
@@ -688,20 +700,29 @@ def fill_polygon(
                 if n == m:
                     return h
                 if n > m:
-                    lo = h
+                    lo, n_lo = h, n
                     break
-                hi = h
+                hi, n_hi = h, n
+        informative = True  # did the last step find a count different from both bracket counts?
         for _ in range(max_bisections):
-            if hi / lo - 1.0 < 1e-10 or evaluations >= max_evaluations:
+            if hi / lo - 1.0 < rel_tol or evaluations >= max_evaluations:
                 break
-            mid = 0.5 * (lo + hi)
+            if informative:
+                # log-log interpolation of the count between the bracket ends
+                a, b = math.log(n_lo), math.log(max(n_hi, 0.5))
+                t = (a - math.log(m)) / (a - b)
+                t = min(max(t, 0.01), 0.99)
+                mid = math.exp(math.log(lo) + t * (math.log(hi) - math.log(lo)))
+            else:
+                mid = 0.5 * (lo + hi)
             n = count_at(mid, p)
             if n == m:
                 return mid
+            informative = n not in (n_lo, n_hi)
             if n > m:
-                lo = mid
+                lo, n_lo = mid, n
             else:
-                hi = mid
+                hi, n_hi = mid, n
         return None
 
     for p in range(len(phases)):
