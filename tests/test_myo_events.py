@@ -12,6 +12,7 @@ from hsiopt.myo.samples import GESTURES
 
 
 def _run(sequence, **kw):
+    kw.setdefault("onset_frames", 2)
     words = sequence.split()
     return map_gestures_to_events([0.2 * k for k in range(len(words))], words,
                                   mapper=GestureEventMapper(**kw))
@@ -75,8 +76,16 @@ def test_from_seconds_rounds_up_to_frames():
     assert (m.onset_frames, m.release_frames) == (2, 3)
 
 
-def test_events_carry_position():
+def test_default_onset_is_three_frames():
     m = GestureEventMapper()
+    assert (m.onset_frames, m.release_frames) == (3, 2)
+    seq = "rest fist fist rest fist fist fist fist".split()
+    events = map_gestures_to_events(range(len(seq)), seq, mapper=m)
+    assert [e.t for e in events] == [6]
+
+
+def test_events_carry_position():
+    m = GestureEventMapper(onset_frames=2)
     assert m.update(0.0, "fist", 1.0, 2.0) == []
     (e,) = m.update(0.2, "fist", 3.0, 4.0)
     assert (e.x, e.y) == (3.0, 4.0)

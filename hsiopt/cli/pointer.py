@@ -24,8 +24,8 @@ def _add_decoder_options(parser: argparse.ArgumentParser) -> None:
                         help="orientation noise std of the Kalman model, degrees (1)")
     parser.add_argument("--gyro-noise", type=positive_float, default=1.0, metavar="DPS",
                         help="gyro noise std of the Kalman model, deg/s (1)")
-    parser.add_argument("--onset-frames", type=positive_int, default=2,
-                        help="frames a gesture must persist to fire (2 = 0.4 s at 5 frames/s)")
+    parser.add_argument("--onset-frames", type=positive_int, default=3,
+                        help="frames a gesture must persist to fire (3 = 0.6 s at 5 frames/s)")
     parser.add_argument("--release-frames", type=positive_int, default=2,
                         help="frames without the gesture before it can fire again (2)")
     parser.add_argument("--threshold", type=float, default=None,
