@@ -157,6 +157,8 @@ def test_nine_column_files_with_a_time_column(tmp_path, header, scale):
     np.testing.assert_allclose(emg.t, t, atol=1e-6)
     assert len(gaps) == 1 and gaps[0].start == pytest.approx(t[24], abs=1e-6)
     assert gaps[0].missing_samples == pytest.approx(100, abs=1)
+    unit = {1e-3: "ms", 1.0: "s", 1e-6: "us"}[scale]
+    assert read_recording(tmp_path / "timed.csv").layout.startswith(f"time in {unit} ")
 
 
 def test_pandas_index_column_quotes_and_crlf(tmp_path):

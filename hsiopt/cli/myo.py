@@ -236,7 +236,7 @@ def run_info(args) -> int:
     version = summary["format_version"]
     lines = [
         f"recording: {', '.join(summary['files'].values())}",
-        f"format: {'hsiopt v' + str(version) if version else 'plain EMG CSV'}"
+        (f"format: hsiopt v{version}" if version else f"format: CSV without metadata: {summary['layout']}")
         + (f", source {summary['source']}" if summary["source"] else "")
         + ("" if summary["closed"] is not False else " (not closed: interrupted recording)"),
     ]

@@ -155,6 +155,8 @@ class Recording:
         The files read.
     emg_rate, imu_rate : float
         Nominal rates, Hz.
+    layout : str
+        How the EMG file was read (columns, time unit, header), for reports.
     """
 
     emg: EmgBlock
@@ -165,6 +167,7 @@ class Recording:
     paths: dict = field(default_factory=dict)
     emg_rate: float = EMG_RATE_HZ
     imu_rate: float = IMU_RATE_HZ
+    layout: str = ""
 
     @property
     def duration(self) -> float:
@@ -206,6 +209,7 @@ class Recording:
         return {
             "files": {k: str(v) for k, v in self.paths.items()},
             "format_version": meta.get("format_version"),
+            "layout": self.layout,
             "source": meta.get("source"),
             "device_address": meta.get("device_address"),
             "firmware": (meta.get("firmware") or {}).get("version")
@@ -646,6 +650,12 @@ def read_emg_csv(
     FileFormatError
         Unreadable file, no samples, or a bad row (the message names the file and line).
     """
+    block, gaps, _ = _read_emg_csv_layout(path, rate, gap_factor)
+    return block, gaps
+
+
+def _read_emg_csv_layout(path, rate: float, gap_factor: float):
+    """:func:`read_emg_csv` plus a one-line description of how the file was interpreted."""
     path = Path(path)
     if not (math.isfinite(rate) and rate > 0):
         raise InputError(f"rate must be > 0 Hz, got {rate!r}")
@@ -657,8 +667,10 @@ def read_emg_csv(
     fields = _split(text, delimiter)
     first_column = None  # "time", "index" or None (8 columns); decided below when headerless
     own_format = False
+    header_names = None
     if not all(_is_number(f) for f in fields):  # a header row
         names = [f.lower() for f in fields]
+        header_names = fields
         if len(names) == 9 and _is_time_name(names[0]):
             first_column = "time"
             own_format = tuple(names) == EMG_COLUMNS
@@ -701,17 +713,24 @@ def read_emg_csv(
     emg = matrix[:, first_channel:].astype(np.int8)
     if first_column is None:
         t = np.arange(emg.shape[0]) / rate
+        layout = f"8 channels, times from the rate {rate:g} Hz"
     else:
         raw = matrix[:, 0]
         _check_times(raw, rows, path)
         if own_format:
             t = raw.copy()
+            layout = "hsiopt columns t,emg0..emg7, t in s"
         elif first_column == "index" or (raw.size > 1 and np.all(np.diff(raw) == 1)):
             t = (raw - raw[0]) / rate  # a sample index 0, 1, 2, ...
+            layout = f"row index + 8 channels, times from the rate {rate:g} Hz"
         else:
             scale = _infer_time_scale(raw, rate, path) if raw.size > 1 else 1.0
             t = (raw - raw[0]) * scale
-    return EmgBlock(t=t, emg=emg), detect_gaps(t, rate, gap_factor)
+            unit = {1.0: "s", 1e-3: "ms", 1e-6: "us", 1e-9: "ns"}[scale]
+            layout = f"time in {unit} (shifted to start at 0) + 8 channels"
+    if header_names is not None and not own_format:
+        layout += f"; header {','.join(header_names)}"
+    return EmgBlock(t=t, emg=emg), detect_gaps(t, rate, gap_factor), layout
 
 
 def _classify_first_column(first: np.ndarray) -> str | None:
@@ -799,7 +818,7 @@ def read_recording(
             prefix = text
         elif Path(text).is_file():
             emg_rate = float(rate) if rate is not None else EMG_RATE_HZ
-            emg, gaps = read_emg_csv(text, emg_rate, gap_factor=gap_factor)
+            emg, gaps, layout = _read_emg_csv_layout(text, emg_rate, gap_factor)
             return Recording(
                 emg=emg,
                 imu=_empty_imu(),
@@ -807,6 +826,7 @@ def read_recording(
                 emg_gaps=gaps,
                 paths={"emg": Path(text)},
                 emg_rate=emg_rate,
+                layout=layout,
             )
         else:
             raise FileFormatError(
@@ -819,7 +839,7 @@ def read_recording(
     imu_rate = float(rates.get("imu", IMU_RATE_HZ))
     if not paths["emg"].exists():
         raise FileFormatError(f"recording {prefix!r} has no EMG file {str(paths['emg'])!r}")
-    emg, emg_gaps = read_emg_csv(paths["emg"], emg_rate, gap_factor=gap_factor)
+    emg, emg_gaps, layout = _read_emg_csv_layout(paths["emg"], emg_rate, gap_factor)
     found = {"emg": paths["emg"]}
     if paths["imu"].exists():
         imu, imu_gaps = read_imu_csv(paths["imu"], gap_factor=gap_factor, rate=imu_rate)
@@ -830,7 +850,7 @@ def read_recording(
         found["meta"] = paths["meta"]
     return Recording(
         emg=emg, imu=imu, metadata=meta, emg_gaps=emg_gaps, imu_gaps=imu_gaps, paths=found,
-        emg_rate=emg_rate, imu_rate=imu_rate,
+        emg_rate=emg_rate, imu_rate=imu_rate, layout=layout,
     )
 
 
