@@ -280,7 +280,7 @@ _EPS = np.finfo(float).eps
 MIN_RELATIVE_SPACING = 1e-6
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FormationFill:
     """Exactly ``n_agents`` grid points filling a polygon, centred.
 
