@@ -647,7 +647,17 @@ class GestureDecoder:
     def step(self, x: np.ndarray) -> np.ndarray:
         """Advance one frame; return the filtering posterior, shape (5,)."""
         model = self.model
-        log_b = model.emission_weight * model.log_emission(x)
+        x = np.asarray(x, dtype=float)
+        if x.shape != (model.means_.shape[1],):
+            raise InputError(f"a feature frame must have shape ({model.means_.shape[1]},), "
+                             f"got {x.shape}")
+        diff = x - model.means_
+        if model.covariance_type == "diag":
+            quad = (diff * diff * model._inv_var).sum(axis=1)
+        else:
+            z = np.matmul(model._inv_chol, diff[:, :, None])[:, :, 0]
+            quad = (z * z).sum(axis=1)
+        log_b = model.emission_weight * (model._log_norm - 0.5 * quad)
         if self.log_posterior is None:
             log_alpha = model._log_startprob + log_b
         else:
