@@ -1,0 +1,112 @@
+"""Gesture decoder timings against issue 4's targets.
+
+- forward step (one feature frame through the online forward recursion) <= 0.2 ms;
+- training on a 1-minute calibration (features + supervised init + Baum-Welch) < 2 s.
+
+Baselines measured in the same run: ``scipy.special.logsumexp`` of 5 values (the unavoidable core
+of one step), hmmlearn's ``score`` per frame on the same frames, and hmmlearn's own ``fit`` from
+its default k-means initialisation on the same features.
+
+Run: ``python -m benchmarks.bench_decoder``.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+
+
+def _best_of(fn, repeat: int = 5) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def main() -> dict:
+    from hmmlearn import hmm
+    from scipy.special import logsumexp
+
+    from hsiopt.myo.features import FeatureStream
+    from hsiopt.myo.gestures import GestureDecoder, GestureHMM
+    from hsiopt.myo.synthetic import (
+        calibration_schedule,
+        random_schedule,
+        random_session,
+        synthesize_emg,
+    )
+
+    warnings.simplefilter("ignore")
+    session = random_session(0)
+    _, calibration, _ = synthesize_emg(calibration_schedule(), seed=1, session=session)
+    _, live, _ = synthesize_emg(random_schedule(120.0, 2), seed=3, session=session)
+    results = {}
+
+    # ---- training
+    model = GestureHMM()
+    train = _best_of(lambda: GestureHMM().fit_calibration(calibration), repeat=3)
+    model.fit_calibration(calibration)
+    _, Xcal = model.features(calibration)
+
+    def hmmlearn_fit():
+        m = hmm.GaussianHMM(5, "full", n_iter=10, random_state=0)
+        m.fit(Xcal)
+
+    base_fit = _best_of(hmmlearn_fit, repeat=3)
+    results["train_s"] = train
+    print(f"training on 1 min calibration ({len(Xcal)} frames, {model.settings.features}/"
+          f"{model.covariance_type}): {train * 1e3:8.1f} ms   target < 2000 ms: "
+          f"{'met' if train < 2.0 else 'NOT met'}")
+    print(f"  baseline hmmlearn GaussianHMM.fit (k-means init, 10 it.): {base_fit * 1e3:8.1f} ms"
+          f"   ratio {train / base_fit:5.2f}")
+
+    # ---- forward step
+    _, X = model.features(live)
+    decoder = GestureDecoder(model)
+
+    def steps():
+        decoder.reset()
+        for x in X:
+            decoder.step(x)
+
+    step = _best_of(steps) / len(X)
+    values = np.random.default_rng(0).standard_normal(5)
+    n_lse = 20000
+    lse = _best_of(lambda: [logsumexp(values) for _ in range(n_lse)]) / n_lse
+    reference = model.to_hmmlearn()
+    few = X[:200]
+    score = _best_of(lambda: [reference.score(few[i:i + 1]) for i in range(len(few))],
+                     repeat=3) / len(few)
+    results["forward_step_ms"] = step * 1e3
+    print(f"forward step ({len(X)} frames): {step * 1e6:8.1f} us/frame   target <= 200 us: "
+          f"{'met' if step <= 2e-4 else 'NOT met'}")
+    print(f"  baseline scipy logsumexp of 5 values: {lse * 1e6:8.1f} us   ratio "
+          f"{step / lse:5.2f}")
+    print(f"  baseline hmmlearn score of one frame: {score * 1e6:8.1f} us   ratio "
+          f"{step / score:5.2f}")
+
+    # ---- streaming: raw EMG packets -> features -> forward
+    packets = [live[i:i + 2] for i in range(0, len(live), 2)]
+
+    def stream():
+        s = FeatureStream(model.settings)
+        d = GestureDecoder(model)
+        for p in packets:
+            for _, x in s.push(p):
+                d.step(x)
+
+    full = _best_of(stream, repeat=3)
+    seconds = len(live) / model.settings.rate
+    results["stream_s_per_min"] = full / seconds * 60
+    print(f"streaming {seconds:g} s of EMG in 2-sample packets (features + forward): "
+          f"{full * 1e3:8.1f} ms = {full / seconds * 60 * 1e3:.1f} ms per minute of data "
+          f"(real time x{seconds / full:.0f})")
+    return results
+
+
+if __name__ == "__main__":
+    main()
