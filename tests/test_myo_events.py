@@ -76,12 +76,14 @@ def test_from_seconds_rounds_up_to_frames():
     assert (m.onset_frames, m.release_frames) == (2, 3)
 
 
-def test_default_onset_is_three_frames():
+def test_default_thresholds():
     m = GestureEventMapper()
-    assert (m.onset_frames, m.release_frames) == (3, 2)
-    seq = "rest fist fist rest fist fist fist fist".split()
+    assert (m.onset_frames, m.release_frames) == (2, 2)
+    m = GestureEventMapper.from_seconds(frame_rate=10.0)
+    assert (m.onset_frames, m.release_frames) == (4, 4)
+    seq = "rest fist fist fist rest fist fist fist fist".split()
     events = map_gestures_to_events(range(len(seq)), seq, mapper=m)
-    assert [e.t for e in events] == [6]
+    assert [e.t for e in events] == [8]
 
 
 def test_events_carry_position():

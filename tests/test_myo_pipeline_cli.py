@@ -75,7 +75,7 @@ def test_demo_json_reports_tracking_and_gestures():
     [
         (["pointer", "decode", "no-such-model.json", "no-such-rec"], "no-such-model.json"),
         (["pointer", "demo", "--seconds", "-3"], "--seconds"),
-        (["pointer", "decode", "MODEL", "REC", "--onset-frames", "0"], "--onset-frames"),
+        (["pointer", "decode", "MODEL", "REC", "--onset", "0"], "--onset"),
     ],
 )
 def test_errors_are_one_line_exit_2(args, needle, tmp_path):

@@ -10,7 +10,6 @@ from hsiopt.cli._common import (
     emit,
     nonnegative_float,
     positive_float,
-    positive_int,
 )
 
 
@@ -24,10 +23,10 @@ def _add_decoder_options(parser: argparse.ArgumentParser) -> None:
                         help="orientation noise std of the Kalman model, degrees (1)")
     parser.add_argument("--gyro-noise", type=positive_float, default=1.0, metavar="DPS",
                         help="gyro noise std of the Kalman model, deg/s (1)")
-    parser.add_argument("--onset-frames", type=positive_int, default=3,
-                        help="frames a gesture must persist to fire (3 = 0.6 s at 5 frames/s)")
-    parser.add_argument("--release-frames", type=positive_int, default=2,
-                        help="frames without the gesture before it can fire again (2)")
+    parser.add_argument("--onset", type=positive_float, default=0.4, metavar="S",
+                        help="seconds a gesture must persist to fire (0.4)")
+    parser.add_argument("--release", type=positive_float, default=0.4, metavar="S",
+                        help="seconds without the gesture before it can fire again (0.4)")
     parser.add_argument("--threshold", type=float, default=None,
                         help="posterior below which a frame counts as rest (none)")
 
@@ -80,6 +79,9 @@ def register(subparsers) -> None:
     demo.add_argument("--radius", type=positive_float, default=0.15,
                       help="pentagon circumradius, m (0.15)")
     demo.add_argument("--speed", type=positive_float, default=0.2, help="tracing speed, m/s (0.2)")
+    demo.add_argument("--save", metavar="DIR", default=None,
+                      help="also write DIR/model.json and the live session as recording DIR/live "
+                           "(replay it with 'hsiopt pointer decode DIR/model.json DIR/live')")
     add_json_flag(demo)
     demo.set_defaults(handler=run_demo, command_path="pointer demo")
 
@@ -114,7 +116,7 @@ def run_decode(args: argparse.Namespace) -> int:
         gyro_noise_dps=args.gyro_noise,
         center="first" if args.center == "first" else None,
     )
-    mapper = GestureEventMapper(onset_frames=args.onset_frames, release_frames=args.release_frames)
+    mapper = GestureEventMapper.from_seconds(args.onset, args.release, 1.0 / model.settings.shift_s)
     session = decode_recording(recording, model, arm=arm, mapper=mapper, threshold=args.threshold,
                                min_move=args.min_move)
     events = session.events
@@ -144,7 +146,8 @@ def run_decode(args: argparse.Namespace) -> int:
 def run_demo(args: argparse.Namespace) -> int:
     from hsiopt.myo.pipeline import tracing_demo
 
-    result = tracing_demo(args.seconds, args.seed, radius=args.radius, speed=args.speed)
+    result = tracing_demo(args.seconds, args.seed, radius=args.radius, speed=args.speed,
+                          save_dir=args.save)
     tr, gm, ev = result["tracking"], result["gesture_match"], result["events"]
     lines = [
         f"synthetic user, {result['seconds']:g} s, tracing a pentagon of radius {tr['radius_m']:g} m "
@@ -156,4 +159,6 @@ def run_demo(args: argparse.Namespace) -> int:
         f"mean latency {gm['mean_latency_s']:.2f} s",
         "events: " + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in ev.items()),
     ]
+    if result["saved"]:
+        lines.append(f"saved {result['saved']['model']} and recording {result['saved']['recording']}")
     return emit(args, result, "\n".join(lines))

@@ -13,8 +13,8 @@ gesture        event
 Onset detection with hysteresis (:class:`GestureEventMapper`), one decoded gesture per feature
 frame (5 frames/s with the paper's 1 s windows and 0.2 s shift):
 
-- a gesture fires once it has been decoded for ``onset_frames`` consecutive frames (default 3,
-  i.e. 0.6 s at 5 frames/s); a shorter glitch fires nothing;
+- a gesture fires once it has been decoded for ``onset_frames`` consecutive frames (default 2,
+  i.e. 0.4 s at the paper's 5 frames/s); a shorter glitch fires nothing;
 - it then stays *active*: holding it gives no further events (one held fist = one click);
 - the mapper re-arms once the active gesture has been absent (rest or any other gesture) for
   ``release_frames`` consecutive frames (default 2). A different non-rest gesture that persists
@@ -22,10 +22,13 @@ frame (5 frames/s with the paper's 1 s windows and 0.2 s shift):
   a left then a right click without a rest in between;
 - a glitch shorter than ``release_frames`` inside a held gesture neither releases nor re-fires.
 
-Why 3 and 2: on the synthetic armband with a trained HMM (4 sessions × 2 min, 101 gestures held
-1.5-4 s) onset 2 / release 2 detected 99 % of the gestures with 0.26 spurious events per gesture;
-onset 3 / release 2 detected 100 % with 0.15 spurious events per gesture, for 0.09 s more latency
-(mean 0.52 s from the gesture's start). A spurious click costs more in the GUI than 0.1 s.
+Thresholds are in frames; :meth:`GestureEventMapper.from_seconds` converts seconds at a given
+frame rate, which is what :class:`hsiopt.myo.pipeline.IntentionDecoder` does (0.4 s onset and
+0.4 s release by default, whatever the gesture model's window shift). Why 0.4 s: on the
+synthetic armband with a trained HMM (4 sessions × 2 min, 101 gestures held 1.5-4 s; 0.5 s
+windows every 0.1 s, the gesture model's default) onset 0.2 s detected 99 % of the gestures with
+0.26 spurious events per gesture, onset 0.4 s / release 0.4 s 100 % with 0.09, onset 0.8 s 99 %
+with none, for a mean latency from the gesture's start of 0.43, 0.62 and 1.02 s.
 
 Optionally ``scroll_repeat_frames = r`` makes a held wave repeat its scroll step every ``r``
 frames (like holding a scroll wheel); by default a held wave scrolls once.
@@ -146,7 +149,7 @@ class GestureEventMapper:
     Parameters
     ----------
     onset_frames : int
-        Consecutive frames a gesture must be decoded before it fires (>= 1; default 3).
+        Consecutive frames a gesture must be decoded before it fires (>= 1; default 2).
     release_frames : int
         Consecutive frames without the active gesture needed to re-arm after firing (>= 1; default 2).
     scroll_repeat_frames : int, optional
@@ -164,7 +167,7 @@ class GestureEventMapper:
 
     def __init__(
         self,
-        onset_frames: int = 3,
+        onset_frames: int = 2,
         release_frames: int = 2,
         scroll_repeat_frames: int | None = None,
         actions: Mapping[str, tuple[str, str | None, int] | None] | None = None,
@@ -193,7 +196,7 @@ class GestureEventMapper:
 
     @classmethod
     def from_seconds(
-        cls, onset_s: float = 0.6, release_s: float = 0.4, frame_rate: float = 5.0, **kwargs
+        cls, onset_s: float = 0.4, release_s: float = 0.4, frame_rate: float = 5.0, **kwargs
     ) -> GestureEventMapper:
         """Thresholds in seconds at a given feature frame rate (rounded up to whole frames)."""
         if not (frame_rate > 0 and onset_s > 0 and release_s > 0):

@@ -140,7 +140,10 @@ class IntentionDecoder:
     arm : ArmDecoder, optional
         The Kalman arm decoder (default ``ArmDecoder()``); ``False`` disables moves and positions.
     mapper : GestureEventMapper, optional
-        Gesture → click/scroll with hysteresis (default ``GestureEventMapper()``).
+        Gesture → click/scroll with hysteresis. Default: built from ``onset_s`` and ``release_s``
+        at the feature frame rate (``1 / shift_s``).
+    onset_s, release_s : float
+        Hysteresis of the default mapper in seconds (0.4 and 0.4; see :mod:`hsiopt.myo.events`).
     threshold : float, optional
         Confidence threshold for a GestureHMM (posterior below it → rest).
     emit_moves : bool
@@ -168,6 +171,8 @@ class IntentionDecoder:
         features=None,
         arm: ArmDecoder | bool | None = None,
         mapper: GestureEventMapper | None = None,
+        onset_s: float = 0.4,
+        release_s: float = 0.4,
         threshold: float | None = None,
         emit_moves: bool = True,
         min_move: float = 0.0,
@@ -202,7 +207,13 @@ class IntentionDecoder:
         elif not isinstance(arm, ArmDecoder):
             raise InputError("arm must be an ArmDecoder, None or False")
         self.arm = arm
-        self.mapper = mapper if mapper is not None else GestureEventMapper()
+        if mapper is None:
+            frame_rate = (1.0 / self.feature_stream.settings.shift_s
+                          if self.feature_stream is not None else 5.0)
+            mapper = GestureEventMapper.from_seconds(onset_s, release_s, frame_rate)
+        elif not isinstance(mapper, GestureEventMapper):
+            raise InputError("mapper must be a GestureEventMapper")
+        self.mapper = mapper
         if not (math.isfinite(min_move) and min_move >= 0):
             raise InputError(f"min_move must be >= 0, got {min_move!r}")
         if not (math.isfinite(max_latency_s) and max_latency_s >= 0):
@@ -626,12 +637,17 @@ def tracing_demo(
     speed: float = 0.2,
     orientation_noise_deg: float = 1.0,
     gyro_noise_dps: float = 1.0,
+    save_dir=None,
 ) -> dict:
     """The synthetic end-to-end demo behind ``hsiopt pointer demo``.
 
     A synthetic user calibrates the gesture HMM (1 min protocol), then traces a pentagon of
     circumradius ``radius`` at ``speed`` with noisy IMU while making random gestures; the
     intention decoder turns it into pointer events.
+
+    With ``save_dir`` the trained model (``model.json``) and the live session as a recording
+    (``live_emg.csv``, ``live_imu.csv``, ``live_meta.json``) are written there, so
+    ``hsiopt pointer decode DIR/model.json DIR/live`` can replay it.
 
     Returns
     -------
@@ -658,7 +674,23 @@ def tracing_demo(
                             orientation_noise_deg=orientation_noise_deg, gyro_noise_dps=gyro_noise_dps)
     arm = ArmDecoder(center=None, orientation_noise_deg=orientation_noise_deg,
                      gyro_noise_dps=gyro_noise_dps)
-    session = decode_session(source, model, arm=arm)
+    blocks = list(source.blocks())
+    saved = None
+    if save_dir is not None:
+        from pathlib import Path
+
+        from hsiopt.myo.recording import Recorder
+
+        out = Path(save_dir)
+        if not out.is_dir():
+            raise InputError(f"--save: directory {str(out)!r} does not exist")
+        model.save(out / "model.json")
+        with Recorder(out / "live", {"source": "synthetic (hsiopt pointer demo)", "seed": int(seed),
+                                     "pentagon_radius_m": float(radius), "speed_m_s": float(speed)}) as rec:
+            for block in blocks:
+                rec.write(block)
+        saved = {"model": str(out / "model.json"), "recording": str(out / "live")}
+    session = decode_session(blocks, model, arm=arm)
     truth = source.true_fingertip(session.track[:, 0])
     err = np.linalg.norm(arm.mapping.to_fingertip(session.track[:, 1:]) - truth, axis=1)
     imu = source.emitted_imu()
@@ -680,4 +712,5 @@ def tracing_demo(
             "imu_samples": int(session.track.shape[0]),
         },
         "first_events": [e.to_dict() for e in actions[:10]],
+        "saved": saved,
     }
