@@ -11,6 +11,8 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hsiopt.errors import DeviceError
 from hsiopt.myo import protocol as P
@@ -458,3 +460,18 @@ def test_cli_record_resumes_after_a_disconnect(tmp_path, monkeypatch, capsys):
     assert out["firmware"] == "1.5.1970" and out["device_address"] == "C0:FF:EE:00:00:01"
     expected_connect_sequence(band, 1)
     assert all(not w.startswith(b"\x04") for w in band.writes())
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(0.0, 0.2), min_size=1, max_size=200), st.sampled_from([1, 2]))
+def test_sample_clock_never_goes_back_nor_ahead_of_arrival(steps, n):
+    clock = SampleClock(200.0 if n == 2 else 50.0)
+    arrival = np.cumsum(steps)
+    previous = -np.inf
+    for a in arrival:
+        t = clock.stamp(float(a), n)
+        assert t.shape == (n,)
+        assert np.all(np.diff(t) >= 0) and t[0] >= previous
+        assert t[-1] <= a + 1e-12
+        previous = t[-1]
+    assert clock.samples == n * len(steps)

@@ -8,6 +8,8 @@ import textwrap
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hsiopt.cli import main
 from hsiopt.errors import FileFormatError
@@ -332,3 +334,37 @@ def test_cli_record_without_hardware_is_one_line_exit_2(tmp_path):
     assert scan.returncode in (0, 2)
     if scan.returncode == 2:
         assert len(scan.stderr.strip().splitlines()) == 1 and "Bluetooth" in scan.stderr
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    n=st.integers(2, 40),
+    delimiter=st.sampled_from([",", ";", "\t", " "]),
+    header=st.booleans(),
+    first=st.sampled_from(["none", "seconds", "ms", "index"]),
+    seed=st.integers(0, 2**16),
+)
+def test_plain_layouts_round_trip(tmp_path_factory, n, delimiter, header, first, seed):
+    rng = np.random.default_rng(seed)
+    rows = rng.integers(-128, 128, size=(n, 8))
+    true_t = np.arange(n) / 200.0
+    columns = [f"ch{k}" for k in range(1, 9)]
+    lead = {"none": None, "seconds": 3.0 + true_t, "ms": 1000.0 * (3.0 + true_t),
+            "index": np.arange(n) + 7}[first]
+    names = {"none": [], "seconds": ["time"], "ms": ["timestamp"], "index": ["index"]}[first]
+    lines = [delimiter.join(names + columns)] if header else []
+    for i in range(n):
+        fields = ([] if lead is None else [repr(float(lead[i])) if first != "index"
+                                           else str(int(lead[i]))]) + [str(v) for v in rows[i]]
+        lines.append(delimiter.join(fields))
+    path = tmp_path_factory.mktemp("layout") / "data.csv"
+    path.write_text("\n".join(lines) + "\n")
+    if first == "index" and not header and n < 8:
+        # 7, 8, 9, ... in int8 range, too short to be told from an EMG channel: refused
+        with pytest.raises(FileFormatError, match="not a time column"):
+            read_emg_csv(path)
+        return
+    emg, gaps = read_emg_csv(path)
+    np.testing.assert_array_equal(emg.emg, rows)
+    np.testing.assert_allclose(emg.t, true_t, atol=1e-6)
+    assert gaps == []
