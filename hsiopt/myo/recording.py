@@ -79,6 +79,8 @@ FORMAT_NAME = "hsiopt.myo.recording"
 FORMAT_VERSION = 1
 EMG_COLUMNS = ("t",) + tuple(f"emg{k}" for k in range(EMG_CHANNELS))
 IMU_COLUMNS = ("t", "qw", "qx", "qy", "qz", "ax", "ay", "az", "gx", "gy", "gz")
+_EMG_ROW_FORMAT = "%.6f" + ",%d" * EMG_CHANNELS + "\n"
+_IMU_ROW_FORMAT = "%.6f" + ",%.10g" * 10 + "\n"
 _TIME_NAMES = {"t", "time", "times", "timestamp", "timestamps", "ts", "time_s", "time_ms",
                "time_us", "t_s", "t_ms", "seconds", "sec", "ms", "millis", "elapsed"}
 
@@ -347,10 +349,8 @@ class Recorder:
                              f"{'x'.join(map(str, emg.shape))}")
         if not np.all(np.isfinite(t)):
             raise InputError("EMG sample times must be finite")
-        text = "".join(
-            f"{ti:.6f}," + ",".join(map(str, row)) + "\n"
-            for ti, row in zip(t.tolist(), emg.astype(np.int64).tolist())
-        )
+        flat = [v for pair in zip(t.tolist(), emg.astype(np.int64).tolist()) for v in (pair[0], *pair[1])]
+        text = _EMG_ROW_FORMAT * t.size % tuple(flat)
         with self._lock:
             self._check_open()
             self._emg.write(text)
@@ -367,10 +367,8 @@ class Recorder:
         ])
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(values))):
             raise InputError("IMU samples must be finite")
-        text = "".join(
-            f"{ti:.6f}," + ",".join(f"{v + 0.0:.10g}" for v in row) + "\n"
-            for ti, row in zip(t.tolist(), values.tolist())
-        )
+        rows = np.column_stack([t, values]) + 0.0  # + 0.0 turns -0.0 into 0.0
+        text = _IMU_ROW_FORMAT * t.size % tuple(rows.ravel().tolist())
         with self._lock:
             self._check_open()
             self._imu.write(text)
