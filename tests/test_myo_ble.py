@@ -201,8 +201,11 @@ def expected_connect_sequence(band, index):
 
 
 def test_connect_order_firmware_and_parsed_stream():
+    from hsiopt.myo.samples import ArmbandSource
+
     band = FakeBand()
     source = make_source(band).start()
+    assert isinstance(source, ArmbandSource)
     try:
         expected_connect_sequence(band, 0)
         assert source.firmware == P.FirmwareVersion(1, 5, 1970, 2)

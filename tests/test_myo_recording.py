@@ -282,8 +282,15 @@ def test_replay_as_fast_as_possible_and_paced(tmp_path):
 
 
 def test_replay_of_a_plain_csv(tmp_path):
+    from hsiopt.errors import InputError
+    from hsiopt.myo.samples import ArmbandSource
+
     rows = np.random.default_rng(9).integers(-128, 128, size=(10, 8))
     path = write(tmp_path / "plain.csv", "\n".join(",".join(map(str, r)) for r in rows) + "\n")
+    assert isinstance(ReplaySource(path), ArmbandSource)
+    for bad in ({"speed": 0.0}, {"speed": float("nan")}, {"emg_block": 0}):
+        with pytest.raises(InputError):
+            ReplaySource(path, **bad)
     emg, imu = split_blocks(ReplaySource(path, speed=None, emg_block=4).blocks())
     np.testing.assert_array_equal(emg.emg, rows)
     assert len(imu) == 0
