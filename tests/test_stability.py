@@ -183,3 +183,18 @@ def test_centroid_mode_closed_form(seed, m, kp):
         assert np.min(np.abs(values - root)) < 1e-6
     if kp > 1.0:
         assert spectral_radius(graph, 0.3, kp) >= math.sqrt(kp) - 1e-9
+
+
+def test_arpack_path_matches_dense(monkeypatch):
+    """Large-M path (ARPACK on the deflated operator) against dense eig on a 60-agent graph."""
+    from hsiopt.hid.formation import fill_polygon
+
+    fill = fill_polygon(np.array([[0.0, 0.0], [10.0, 0.0], [5.0, 8.0]]), 60)
+    graph = disk_graph(fill.points, 2.5 * fill.spacing)
+    kps = [0.03, 0.4, 0.98]
+    dense = [spectral_radius(graph, 0.15, k) for k in kps]
+    monkeypatch.setattr(stability, "DENSE_LIMIT", 10)
+    sparse = [spectral_radius(graph, 0.15, k) for k in kps]
+    assert np.allclose(sparse, dense, atol=1e-9)
+    report = analyze_stability(graph, alpha=0.15, kp=0.03, scan=False)
+    assert report.invariant_eigenvalue == pytest.approx(1.0, abs=1e-12)

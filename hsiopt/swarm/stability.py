@@ -62,7 +62,9 @@ __all__ = [
 #: rho must be below 1 - STABILITY_MARGIN to count as stable (guards against rounding).
 STABILITY_MARGIN = 1e-9
 #: above this many agents the spectral radius is computed with ARPACK instead of dense eig.
-DENSE_LIMIT = 1500
+DENSE_LIMIT = 150
+#: if ARPACK does not converge, fall back to dense eig up to this many agents.
+DENSE_FALLBACK_LIMIT = 1000
 
 
 #: below this many agents the k_p scans run BLAS single-threaded (faster for small matrices).
@@ -156,7 +158,9 @@ def _deflated_operator(graph: DiskGraph, alpha: float, kp: float):
 def spectral_radius(graph: DiskGraph, alpha: float, kp: float) -> float:
     """Spectral radius of the controller's system matrix with the FODAC eigenvalue 1 removed.
 
-    Dense eigenvalues for M <= ``DENSE_LIMIT``; ARPACK (largest magnitude) beyond.
+    Dense eigenvalues for M <= ``DENSE_LIMIT``; ARPACK (6 largest-magnitude eigenvalues of the
+    deflated operator, deterministic start vector, tol 1e-12) beyond, with a dense fallback up to
+    ``DENSE_FALLBACK_LIMIT`` agents if ARPACK does not converge.
     """
     alpha = _check_gain(alpha, "alpha", positive=True)
     kp = _check_gain(kp, "kp", positive=False)
@@ -167,14 +171,19 @@ def spectral_radius(graph: DiskGraph, alpha: float, kp: float) -> float:
         return float(np.max(np.abs(values)))
     from scipy.sparse.linalg import ArpackNoConvergence, eigs
 
+    start = np.random.default_rng(0).standard_normal(3 * m)  # deterministic ARPACK start
     try:
-        values = eigs(_deflated_operator(graph, alpha, kp), k=6, which="LM",
-                      return_eigenvectors=False, tol=1e-10, maxiter=50 * 3 * m)
+        values = eigs(_deflated_operator(graph, alpha, kp), k=6, which="LM", v0=start,
+                      return_eigenvectors=False, tol=1e-12, maxiter=max(1000, 30 * m))
     except ArpackNoConvergence:
-        raise SolverError(
-            f"ARPACK did not converge on the {3 * m}-dimensional system matrix; "
-            "the spectrum is too clustered near the unit circle"
-        ) from None
+        if m <= DENSE_FALLBACK_LIMIT:
+            values = sla.eigvals(deflated_reduced_matrix(graph, alpha, kp),
+                                 overwrite_a=True, check_finite=False)
+        else:
+            raise SolverError(
+                f"ARPACK did not converge on the {3 * m}-dimensional system matrix; "
+                "the spectrum is too clustered near the unit circle"
+            ) from None
     return float(np.max(np.abs(values)))
 
 
