@@ -60,7 +60,8 @@ DENSE_LIMIT = 1500
 ORDERINGS = ("MMD_AT_PLUS_A", "COLAMD", "MMD_ATA", "NATURAL", "RCM")
 
 #: The fastest ordering measured by ``benchmarks/bench_graphs.py`` on grid-like formations
-#: (M = 100 000, about 6 neighbours: MMD_AT_PLUS_A ~1.4 s, COLAMD ~3.8 s, RCM > 70 s).
+#: (M = 100 000, about 6 neighbours: MMD_AT_PLUS_A 1.4-3.6 s, COLAMD 3.5-8 s, MMD_ATA 9 s,
+#: RCM > 70 s; timings on 2 shared cores).
 DEFAULT_ORDERING = "MMD_AT_PLUS_A"
 
 _METHODS = ("auto", "dense", "sparse")
@@ -214,7 +215,7 @@ def _lambda2(graph, matrix, null_vector: np.ndarray, method: str, ordering: str)
     if method == "auto":
         method = "dense" if m <= DENSE_LIMIT else "sparse"
     if method == "dense" or m < 4:
-        # ARPACK needs M > k + 1 Lanczos vectors; for M < 4 the dense solve is the sparse one.
+        # ARPACK needs k < ncv < M Lanczos vectors; for M < 4 the sparse method solves densely.
         return _lambda2_dense(matrix)
     return _lambda2_sparse(matrix, null_vector, ordering)
 
