@@ -258,3 +258,34 @@ def test_package_import_is_light_and_solve_is_the_function():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[] True hsiopt.dslqr.solve"
+
+
+def test_equal_matrices_are_merged():
+    base = random_problem(n_states=2, n_modes=1, horizon=5, seed=9)
+    twin = SwitchedLQRProblem(base.modes * 3, base.Qf, 5, base.x0)
+    sol = solve(twin, "exact")
+    assert sol.set_sizes == [1] * 6
+    assert sol.value == pytest.approx(solve(base, "exact").value, rel=1e-12)
+
+
+def test_planner_like_problem_collapses_under_pruning():
+    # the planner's augmented state [h; 1]: modes differ only in the constant's weight, so one
+    # matrix dominates each set and the optimum picks the cheapest mode at each step
+    n, N = 3, 6
+    rng = np.random.default_rng(5)
+    A = np.eye(n + 1)
+    B = np.vstack([np.eye(n), np.zeros((1, n))])
+    costs = rng.uniform(0, 10, size=(N, 3))
+    modes = []
+    for i in range(3):
+        Q = np.zeros((N, n + 1, n + 1))
+        Q[:, :n, :n] = np.eye(n)
+        Q[:, n, n] = costs[:, i]
+        modes.append(Mode(A, B, Q, 10 * np.eye(n)))
+    Qf = np.zeros((n + 1, n + 1))
+    Qf[:n, :n] = 100 * np.eye(n)
+    problem = SwitchedLQRProblem(modes, Qf, N, np.append(rng.standard_normal(n), 1.0))
+    pruned = solve(problem, "pruned")
+    assert pruned.set_sizes == [1] * (N + 1)
+    assert pruned.modes.tolist() == np.argmin(costs, axis=1).tolist()
+    assert pruned.value == pytest.approx(solve(problem, "brute").value, rel=1e-10)

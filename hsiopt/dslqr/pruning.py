@@ -48,9 +48,13 @@ def dedupe_matrices(mats: np.ndarray, digits: int = 10) -> np.ndarray:
     if scale == 0.0:
         return np.arange(1)
     iu = np.triu_indices(n)
-    keys = np.round(mats[:, iu[0], iu[1]] / scale * 10.0**digits)
-    _, first = np.unique(keys, axis=0, return_index=True)
-    return np.sort(first)
+    keys = np.ascontiguousarray(
+        np.round(mats[:, iu[0], iu[1]] / scale * 10.0**digits).astype(np.int64)
+    )
+    first: dict[bytes, int] = {}
+    for index, row in enumerate(keys):
+        first.setdefault(row.tobytes(), index)
+    return np.fromiter(first.values(), dtype=int, count=len(first))
 
 
 class MarginSDP:
