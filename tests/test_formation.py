@@ -65,7 +65,16 @@ def brute_force_count(vertices, anchor, spacing, phase) -> int:
     jx, jy = np.meshgrid(np.arange(j0[0], j1[0] + 1), np.arange(j0[1], j1[1] + 1))
     x = anchor[0] + spacing * (jx.ravel() + phase[0])
     y = anchor[1] + spacing * (jy.ravel() + phase[1])
-    return int(np.count_nonzero(shapely.contains_xy(Polygon(v), x, y)))
+    return int(np.count_nonzero(strictly_inside(v, anchor, x, y)))
+
+
+def strictly_inside(v, anchor, x, y):
+    """The documented rule: in the open polygon and > 16 eps max|coordinate| from the boundary."""
+    scale = max(float(np.max(np.abs(v))), float(np.max(np.abs(anchor))), float(np.max(np.ptp(v, axis=0))))
+    polygon = Polygon(v)
+    inside = shapely.contains_xy(polygon, x, y)
+    near = shapely.dwithin(polygon.exterior, shapely.points(x, y), 16 * np.finfo(float).eps * scale)
+    return inside & ~near
 
 
 def lattice_bound(vertices, spacing) -> float:
@@ -226,8 +235,30 @@ def _grid_points(vertices, fill):
     jx, jy = np.meshgrid(np.arange(j0[0], j1[0] + 1), np.arange(j0[1], j1[1] + 1))
     x = fill.anchor[0] + fill.spacing * (jx.ravel() + fill.phase[0])
     y = fill.anchor[1] + fill.spacing * (jy.ravel() + fill.phase[1])
-    inside = shapely.contains_xy(Polygon(v), x, y)
+    inside = strictly_inside(v, fill.anchor, x, y)
     return inside.sum(), np.column_stack([x[inside], y[inside]])
+
+
+@pytest.mark.parametrize("spacing", [1.0, 0.5, 0.25, 1.0 / 3.0])
+def test_grid_count_when_rows_pass_through_vertices_and_along_edges(spacing):
+    """Integer polygons on an integer-anchored grid: many grid points lie exactly on the boundary."""
+    from hsiopt.hid.formation import _GridCounter
+
+    shapes = [
+        [(0, 0), (4, 0), (4, 4), (0, 4)],
+        [(0, 0), (4, 0), (4, 1), (1, 1), (1, 3), (4, 3), (4, 4), (0, 4)],
+        [(0, 0), (2, 2), (4, 0), (4, 4), (2, 3), (0, 4)],  # reflex vertices on grid rows
+        [(0, 0), (6, 0), (6, 1), (3, 1), (3, 2), (6, 2), (6, 3), (0, 3)],
+        [(0, 0), (3, 0), (3, 1), (2, 1), (2, 2), (1, 2), (1, 1), (0, 1)],
+    ]
+    for vertices in shapes:
+        v = validate_polygon(vertices)
+        counter = _GridCounter(v, np.array([1.0, 1.0]))
+        for phase in [(0.0, 0.0), (0.5, 0.0), (0.0, 0.5)]:
+            count, points = counter.evaluate(spacing, phase, materialise=True)
+            expected = brute_force_count(v, np.array([1.0, 1.0]), spacing, np.array(phase))
+            assert count == len(points) == expected
+            assert bool(np.all(shapely.contains_xy(Polygon(v), points[:, 0], points[:, 1])))
 
 
 def test_generic_shapes_fit_exactly_without_dropping():
