@@ -166,8 +166,43 @@ def test_bad_parameters_and_samples():
     with pytest.raises(InputError):
         ArmDecoder(center="middle")
     dec = ArmDecoder()
-    with pytest.raises(InputError):
-        dec.step(0.0, [np.nan, 0, 0, 0], [0, 0, 0])
     q = quaternion_from_euler(0.0, 0.0)
     with pytest.raises(InputError):
         dec.step(float("nan"), q, [0, 0, 0])
+    with pytest.raises(InputError):
+        dec.step(0.0, [1.0, 0.0], [0, 0, 0])
+    with pytest.raises(InputError):
+        dec.process_block(ImuBlock(np.array([1.0, 0.5]), np.tile(q, (2, 1)), np.zeros((2, 3)),
+                                   np.zeros((2, 3))))
+
+
+def test_unusable_samples_are_prediction_steps():
+    block, truth = _pentagon_imu(seconds=10.0, seed=6)
+    q = block.quaternion.copy()
+    q[:5] = 0.0             # the band's fusion has not started yet
+    q[200:203] = np.nan     # corrupted samples
+    q[300] *= 3.0           # not a rotation
+    dec = ArmDecoder(center=None)
+    track = dec.process_block(ImuBlock(block.t, q, block.accel, block.gyro))
+    assert dec.invalid_samples == 9
+    assert np.all(np.isnan(track.position[:5])) and np.all(np.isfinite(track.position[5:]))
+    assert np.all(np.isnan(track.measurement[[200, 201, 202, 300], 0]))
+    assert _rms(track.position[5:], truth[5:]) < 0.03 * RADIUS
+    # the same through single steps
+    single = ArmDecoder(center=None)
+    assert np.all(np.isnan(single.step(block.t[0], [0, 0, 0, 0], block.gyro[0])))
+    out = [single.step(block.t[k], q[k], block.gyro[k]) for k in range(1, len(block))]
+    np.testing.assert_allclose(np.array(out)[4:], track.pointer[5:], atol=1e-12)
+
+
+def test_recenter_moves_the_origin_to_the_current_direction():
+    block, truth = _pentagon_imu(seconds=4.0, orientation_noise=0.0, gyro_noise=0.0)
+    dec = ArmDecoder(center=None)
+    dec.process_block(ImuBlock(block.t[:100], block.quaternion[:100], block.accel[:100],
+                               block.gyro[:100]))
+    here = dec.position
+    dec.recenter()
+    np.testing.assert_allclose(dec.position, 0.0)
+    rest = dec.process_block(ImuBlock(block.t[100:], block.quaternion[100:], block.accel[100:],
+                                      block.gyro[100:]))
+    assert _rms(rest.position, truth[100:] - here) < 1e-3

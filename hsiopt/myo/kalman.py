@@ -182,13 +182,14 @@ class ArmTrack:
     t : ndarray, shape (n,)
         IMU sample times in seconds.
     position : ndarray, shape (n, 2)
-        Filtered fingertip position in metres (unclamped).
+        Filtered fingertip position in metres (unclamped); NaN before the first usable sample.
     velocity : ndarray, shape (n, 2)
         Filtered fingertip velocity in m/s.
     pointer : ndarray, shape (n, 2)
         ``position`` through the decoder's :class:`PointerMapping` (clamped).
     measurement : ndarray, shape (n, 4)
-        ``y^m = r_arm · o^imu`` that was fed to the filter (m, m, m/s, m/s).
+        ``y^m = r_arm · o^imu`` that was fed to the filter (m, m, m/s, m/s); NaN rows for
+        unusable samples (prediction-only steps).
     """
 
     t: np.ndarray
@@ -331,6 +332,7 @@ class ArmDecoder:
         self._steady_gain = None
         self.n_steps = 0
         self.gaps = 0
+        self.invalid_samples = 0
 
     def recenter(self) -> None:
         """Make the current pointing direction the neutral one (pointer to ``mapping.origin``)."""
@@ -358,7 +360,9 @@ class ArmDecoder:
 
     @property
     def pointer(self) -> np.ndarray:
-        """Current pointer coordinates (clamped), shape (2,)."""
+        """Current pointer coordinates (clamped), shape (2,); NaN before the first good sample."""
+        if not self._initialised:
+            return np.full(2, np.nan)
         return self.mapping.to_pointer(self.kf.x[:2])
 
     @property
@@ -375,6 +379,10 @@ class ArmDecoder:
     def measurements(self, quaternion, gyro_dps) -> np.ndarray:
         """``y^m = r_arm · o^imu`` for consecutive samples, shape (n, 4); advances the yaw unwrapping.
 
+        Rows of unusable samples (non-finite values, or a quaternion whose norm is not within
+        0.5..1.5, such as the all-zero quaternion a band sends before its fusion has started)
+        are NaN.
+
         Parameters
         ----------
         quaternion : array_like, shape (n, 4)
@@ -382,12 +390,21 @@ class ArmDecoder:
         """
         q = np.atleast_2d(np.asarray(quaternion, dtype=float))
         g = np.atleast_2d(np.asarray(gyro_dps, dtype=float))
-        if q.shape[0] != g.shape[0]:
-            raise InputError(f"quaternion and gyro have different lengths: {q.shape[0]} vs {g.shape[0]}")
-        if q.shape[0] == 0:
-            return np.zeros((0, 4))
-        yaw, pitch, _ = euler_from_quaternion(q)
-        rates = euler_rates_from_gyro(q, g)
+        if q.shape[0] != g.shape[0] or q.shape[1:] != (4,) or g.shape[1:] != (3,):
+            raise InputError(f"need quaternion (n, 4) and gyro (n, 3), got {q.shape} and {g.shape}")
+        n = q.shape[0]
+        z = np.full((n, 4), np.nan)
+        if n == 0:
+            return z
+        with np.errstate(invalid="ignore"):
+            norm = np.linalg.norm(q, axis=1)
+            valid = (np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(g), axis=1)
+                     & (norm > 0.5) & (norm < 1.5))
+        if not np.any(valid):
+            return z
+        qv, gv = q[valid], g[valid]
+        yaw, pitch, _ = euler_from_quaternion(qv)
+        rates = euler_rates_from_gyro(qv, gv)
         prev = yaw[0] if self._last_raw_yaw is None else self._last_raw_yaw
         steps = np.diff(np.concatenate([[prev], yaw]))
         steps = (steps + np.pi) % (2 * np.pi) - np.pi
@@ -398,7 +415,16 @@ class ArmDecoder:
         if self._center is None:
             self._center = (float(unwrapped[0]), float(pitch[0]))
         cy, cp = self._center
-        return self.r_arm * np.column_stack([unwrapped - cy, pitch - cp, rates])
+        z[valid] = self.r_arm * np.column_stack([unwrapped - cy, pitch - cp, rates])
+        return z
+
+    def _skip_sample(self, t: float) -> None:
+        """An unusable sample: a prediction-only step (nothing before the first good sample)."""
+        self.invalid_samples += 1
+        if self._initialised:
+            self.kf.predict()
+            self._steady_gain = None
+            self._last_t = float(t)
 
     # ------------------------------------------------------------------ steps
     def _step_measurement(self, t: float, z: np.ndarray) -> None:
@@ -439,10 +465,15 @@ class ArmDecoder:
     def _run(self, t: np.ndarray, z: np.ndarray) -> np.ndarray:
         """Filter consecutive measurements; returns the posterior states, shape (n, 4)."""
         n = t.shape[0]
-        states = np.empty((n, 4))
+        states = np.full((n, 4), np.nan)
         k = 0
         while k < n:
-            if self._steady_gain is None or not self._initialised:
+            if np.isnan(z[k, 0]):
+                self._skip_sample(float(t[k]))
+                if self._initialised:
+                    states[k] = self.kf.x
+                k += 1
+            elif self._steady_gain is None or not self._initialised:
                 self._step_measurement(float(t[k]), z[k])
                 states[k] = self.kf.x
                 k += 1
@@ -474,9 +505,9 @@ class ArmDecoder:
         append = out.append
         while k < n:
             tk = tl[k]
-            if tk - last_t > max_gap:
-                break
             zpx, zpy, zvx, zvy = zl[k]
+            if tk - last_t > max_gap or zpx != zpx:  # a gap or an unusable (NaN) sample
+                break
             if use_input:
                 ux, uy = (zvx - rx) / eta, (zvy - ry) / eta
             else:
@@ -496,20 +527,30 @@ class ArmDecoder:
         self._last_rate = np.array([rx, ry])
         self._last_t = last_t
         self.n_steps += k - start
-        if k < n:  # a gap: back to full filterpy steps (covariance grows again)
+        if k < n and not np.isnan(z[k, 0]):  # a gap: back to full filterpy steps (P grows again)
             self._step_measurement(float(t[k]), z[k])
             states[k] = self.kf.x
             k += 1
         return k
 
     def step(self, t: float, quaternion, gyro_dps) -> np.ndarray:
-        """Process one IMU sample; returns the pointer coordinates (2,) after the update."""
+        """Process one IMU sample; returns the pointer coordinates (2,) after the update.
+
+        An unusable sample (see :meth:`measurements`) is a prediction-only step, counted in
+        ``invalid_samples``; before the first good sample the pointer is NaN.
+        """
         if not math.isfinite(t):
             raise InputError(f"IMU time must be finite, got {t!r}")
-        z = self.measurements(np.reshape(quaternion, (1, 4)), np.reshape(gyro_dps, (1, 3)))[0]
-        if not np.all(np.isfinite(z)):
-            raise InputError("IMU sample gives a non-finite measurement")
-        self._step_measurement(float(t), z)
+        try:
+            q = np.reshape(np.asarray(quaternion, dtype=float), (1, 4))
+            g = np.reshape(np.asarray(gyro_dps, dtype=float), (1, 3))
+        except (TypeError, ValueError):
+            raise InputError("an IMU sample needs a quaternion of 4 and a gyro of 3 numbers") from None
+        z = self.measurements(q, g)[0]
+        if np.isnan(z[0]):
+            self._skip_sample(float(t))
+        else:
+            self._step_measurement(float(t), z)
         return self.pointer
 
     def process_block(self, block: ImuBlock) -> ArmTrack:
@@ -518,9 +559,9 @@ class ArmDecoder:
         n = t.shape[0]
         if not np.all(np.isfinite(t)):
             raise InputError("IMU block has non-finite sample times")
+        if n > 1 and np.any(np.diff(t) < 0):
+            raise InputError("IMU block sample times go backwards")
         z = self.measurements(block.quaternion, block.gyro) if n else np.zeros((0, 4))
-        if not np.all(np.isfinite(z)):
-            raise InputError("IMU block gives non-finite measurements (NaN in quaternion or gyro)")
         states = self._run(t, z)
         return ArmTrack(
             t=t.copy(),

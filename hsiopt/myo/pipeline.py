@@ -332,6 +332,8 @@ class IntentionDecoder:
         pointer = self.arm.process_block(block).pointer
         for k in range(n):
             tk, x, y = float(t[k]), float(pointer[k, 0]), float(pointer[k, 1])
+            if x != x:  # no usable IMU sample yet
+                continue
             self._positions.append((tk, x, y))
             if self.keep_history:
                 self.track.append((tk, x, y))
