@@ -19,6 +19,9 @@ def _add_decoder_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--center", choices=("first", "zero"), default="first",
                         help="neutral pointing direction: the first IMU sample's (default) or "
                              "yaw = pitch = 0")
+    parser.add_argument("--flip-x", action="store_true",
+                        help="mirror the horizontal axis (band worn the other way round)")
+    parser.add_argument("--flip-y", action="store_true", help="mirror the vertical axis")
     parser.add_argument("--orientation-noise", type=positive_float, default=1.0, metavar="DEG",
                         help="orientation noise std of the Kalman model, degrees (1)")
     parser.add_argument("--gyro-noise", type=positive_float, default=1.0, metavar="DPS",
@@ -95,7 +98,7 @@ def run_decode(args: argparse.Namespace) -> int:
     from hsiopt.errors import InputError
     from hsiopt.myo.events import GestureEventMapper
     from hsiopt.myo.gestures import load_model
-    from hsiopt.myo.kalman import ArmDecoder
+    from hsiopt.myo.kalman import ArmDecoder, PointerMapping
     from hsiopt.myo.pipeline import decode_recording, summarize_events
     from hsiopt.myo.replay import ReplaySource
 
@@ -115,6 +118,7 @@ def run_decode(args: argparse.Namespace) -> int:
         orientation_noise_deg=args.orientation_noise,
         gyro_noise_dps=args.gyro_noise,
         center="first" if args.center == "first" else None,
+        mapping=PointerMapping(gain=(-1.0 if args.flip_x else 1.0, -1.0 if args.flip_y else 1.0)),
     )
     mapper = GestureEventMapper.from_seconds(args.onset, args.release, 1.0 / model.settings.shift_s)
     session = decode_recording(recording, model, arm=arm, mapper=mapper, threshold=args.threshold,
@@ -128,6 +132,8 @@ def run_decode(args: argparse.Namespace) -> int:
         "emg_samples": len(recording.emg),
         "imu_samples": len(recording.imu),
         "frames": len(session.frames),
+        "imu_unusable_samples": arm.invalid_samples,
+        "imu_gaps_bridged": arm.gaps,
         "summary": summary,
         "decoder": {**arm.config(), **mapper.config(), "threshold": args.threshold},
         "events": [e.to_dict() for e in shown],
@@ -139,6 +145,8 @@ def run_decode(args: argparse.Namespace) -> int:
     ]
     if len(recording.imu) == 0:
         lines.append("no IMU in this recording: clicks and scrolls carry no position")
+    if arm.invalid_samples or arm.gaps:
+        lines.append(f"IMU: {arm.invalid_samples} unusable samples skipped, {arm.gaps} gaps bridged")
     lines += [_format_event(e) for e in events if e.kind != "move"]
     return emit(args, payload, "\n".join(lines))
 
