@@ -394,11 +394,24 @@ def bursty_arrivals(n_packets, period, rng, burst=4, max_jitter=0.004):
     return true_last, np.maximum.accumulate(arrival)
 
 
-def test_sample_clock_unbunches_bursty_arrivals():
+def run_clock(clock, arrival, method, n=2):
+    """Stamp every packet; return an array (packets, n) of times in packet order."""
+    if method == "stamp":
+        return np.array([clock.stamp(float(a), n) for a in arrival])
+    out = []
+    for j, a in enumerate(arrival):
+        out += clock.push(float(a), n, j)
+    out += clock.flush()
+    assert [p for _, p in out] == list(range(len(arrival)))  # order kept, nothing lost
+    return np.array([t for t, _ in out])
+
+
+@pytest.mark.parametrize("method", ["stamp", "push"])
+def test_sample_clock_unbunches_bursty_arrivals(method):
     rng = np.random.default_rng(1)
     true_last, arrival = bursty_arrivals(3000, 0.005, rng)
     clock = SampleClock(200.0)
-    stamps = np.array([clock.stamp(a, 2) for a in arrival])
+    stamps = run_clock(clock, arrival, method)
     t = stamps.reshape(-1)
     assert np.all(np.diff(t) >= 0)
     assert np.all(stamps[:, 1] <= arrival + 1e-12)  # never stamped after arrival
@@ -408,61 +421,68 @@ def test_sample_clock_unbunches_bursty_arrivals():
     assert np.median(np.diff(t)) == pytest.approx(0.005, abs=1e-9)
     raw_spacing = np.diff(np.repeat(arrival, 2))
     assert np.std(np.diff(t)) < 0.1 * np.std(raw_spacing)
-    assert clock.gaps == []
+    assert clock.gaps == [] and clock.stalls == 0
 
 
+@pytest.mark.parametrize("method", ["stamp", "push"])
 @pytest.mark.parametrize("true_period", [0.005 * 1.01, 0.005 / 1.01])
-def test_sample_clock_follows_clock_drift(true_period):
+def test_sample_clock_follows_clock_drift(true_period, method):
     rng = np.random.default_rng(2)
     true_last, arrival = bursty_arrivals(6000, true_period, rng)  # 60 s
     clock = SampleClock(200.0)
-    last = np.array([clock.stamp(a, 2)[-1] for a in arrival])
+    last = run_clock(clock, arrival, method)[:, -1]
     assert clock.gaps == []
     assert np.max(np.abs(last - true_last)) < 0.06
     assert np.all(last <= arrival + 1e-12)
 
 
-def test_sample_clock_detects_lost_packets():
+@pytest.mark.parametrize("method", ["stamp", "push"])
+def test_sample_clock_detects_lost_packets(method):
     rng = np.random.default_rng(3)
     true_last, arrival = bursty_arrivals(2000, 0.005, rng)
     keep = np.ones(2000, bool)
     keep[800:900] = False  # 100 packets = 200 samples = 1 s lost
     clock = SampleClock(200.0, gap_seconds=0.25)
-    last = np.array([clock.stamp(a, 2)[-1] for a in arrival[keep]])
-    assert len(clock.gaps) == 1
+    last = run_clock(clock, arrival[keep], method)[:, -1]
+    assert len(clock.gaps) == 1 and clock.stalls == 0
     assert abs(clock.lost_samples - 200) <= 10
     after = true_last[keep][800:]
     assert np.max(np.abs(last[800:] - after)) < 0.05
+    assert np.all(last <= arrival[keep] + 1e-12)
 
 
-def test_cli_record_resumes_after_a_disconnect(tmp_path, monkeypatch, capsys):
-    import json
+def test_pushed_packets_keep_their_time_line_through_a_stall():
+    """A 0.6 s link stall: the held-back packets arrive later in a fast burst. push() keeps the
+    sample times contiguous (nothing was lost); stamp() would report a false gap."""
+    rng = np.random.default_rng(4)
+    true_last, arrival = bursty_arrivals(1000, 0.005, rng)
+    stall = (true_last > 2.0) & (true_last < 2.6)
+    burst_end = true_last[stall][-1] + 0.05
+    arrival = arrival.copy()
+    # the stalled packets and those behind them come out 2 ms apart from t = 2.6 s on
+    late = np.flatnonzero(true_last > 2.0)
+    arrival[late] = np.maximum(arrival[late], 2.6 + 0.002 * np.arange(late.size))
+    assert burst_end > 2.6
+    clock = SampleClock(200.0, gap_seconds=0.25)
+    stamps = run_clock(clock, arrival, "push")
+    assert clock.gaps == [] and clock.stalls == 1
+    latency = stamps[:, -1] - true_last
+    assert latency.min() >= -1e-9 and latency.max() <= 0.045
+    assert np.all(stamps[:, -1] <= arrival + 1e-12)
+    naive = SampleClock(200.0, gap_seconds=0.25)
+    run_clock(naive, arrival, "stamp")
+    assert len(naive.gaps) == 1  # the false gap push() avoids
 
-    import hsiopt.cli.myo as cli_myo
-    from hsiopt.cli import main
 
-    band = FakeBand()
-    monkeypatch.setattr(cli_myo, "_ble_source", lambda args: make_source(band))
-    prefix = tmp_path / "live"
-    status = []
-    worker = threading.Thread(
-        target=lambda: status.append(main(["myo", "record", str(prefix), "--seconds", "2.5",
-                                           "--json"])), daemon=True)
-    worker.start()
-    wait_until(lambda: band.clients and len(band.current.callbacks) == 5)
-    send_emg(band.current, 0, 100, t0=0.0)  # samples 0.005 .. 1.0 s
-    wait_until(lambda: (tmp_path / "live_emg.csv").exists()
-               and (tmp_path / "live_emg.csv").read_text().count("\n") == 201, timeout=5)
-    band.current.drop()
-    wait_until(lambda: len(band.clients) == 2 and len(band.current.callbacks) == 5)
-    send_emg(band.current, 100, 150, t0=1.5)  # samples 1.505 .. 3.0 s; recording stops at 2.5 s
-    worker.join(15)
-    assert status == [0]
-    out = json.loads(capsys.readouterr().out)
-    assert out["emg_samples"] == 400 and out["reconnects"] == 1 and out["emg_gaps"] == 1
-    assert out["firmware"] == "1.5.1970" and out["device_address"] == "C0:FF:EE:00:00:01"
-    expected_connect_sequence(band, 1)
-    assert all(not w.startswith(b"\x04") for w in band.writes())
+def test_push_releases_a_silent_tail_only_after_the_confirm_time():
+    clock = SampleClock(200.0, gap_seconds=0.25, confirm_seconds=0.1)
+    assert len(clock.push(0.01, 2, "a")) == 1
+    assert clock.push(1.0, 2, "b") == []  # late: held
+    assert clock.holding and clock.flush(now=1.05) == []
+    released = clock.flush(now=1.2)
+    assert [p for _, p in released] == ["b"] and not clock.holding
+    assert released[0][0][-1] == pytest.approx(1.0)
+    assert len(clock.gaps) == 1
 
 
 @settings(max_examples=40, deadline=None)

@@ -27,16 +27,21 @@ event). Stamping each sample with its arrival time would give bunched, non-unifo
 :class:`SampleClock` per stream keeps a running sample counter ``k`` and stamps sample ``k`` at
 ``offset + k / rate``. The offset is anchored at the first packet (its last sample at its arrival
 time) and corrected for the drift between the band's and the host's clocks: if a packet arrives
-*earlier* than the counter predicts, the offset moves back at once (a sample cannot be stamped after
-it arrived); if later, the offset follows a fraction ``gain`` of the lag per packet, which absorbs
-burst latency without jitter. If a packet arrives more than ``gap_seconds`` later than predicted,
-samples were lost (or the link stalled): a *gap* is counted, the number of missing samples is
-estimated from the lag, and the clock re-anchors at the arrival, so times stay true across the gap.
+*earlier* than the counter predicts, the offset moves back at once (a sample is never stamped after
+it arrived); if later, the offset moves forward by a fraction ``gain`` (2 %) of the lag, at most
+``gain`` times the packet duration, which absorbs burst latency without jitter and follows clock
+rate errors up to 2 %. A packet more than ``gap_seconds`` (0.25 s) late is held back, with the ones
+after it: if the stream catches up (a packet on time again: the link stalled and delivered the
+backlog in a burst) the held packets keep the old time line and a *stall* is counted; if every
+packet stays late for ``confirm_seconds`` (0.1 s of arrivals, or of silence) samples were lost: a
+*gap* is counted, the missing samples are estimated from the smallest lag, and the clock
+re-anchors, so times stay true across the gap. Only those suspicious packets wait; in steady
+streaming each block is queued as soon as its notification arrives.
 Times are seconds since :meth:`MyoBleSource.start` on ``time.monotonic`` (wall-clock time of t = 0:
 ``stream_start_utc``), non-decreasing.
 
 Counters (:meth:`MyoBleSource.counters`): EMG/IMU packets, malformed packets dropped (wrong length;
-counted and skipped, never fatal), gaps and estimated lost samples per stream, disconnects,
+counted and skipped, never fatal), gaps, stalls and estimated lost samples per stream, disconnects,
 reconnects, blocks dropped because the consumer fell behind the bounded queue.
 
 On a disconnect the source reconnects with exponential back-off (``backoff_initial`` doubling up to
@@ -99,14 +104,24 @@ _END = object()
 class SampleClock:
     """Uniform sample times for packets that carry no sequence number (see the module docstring).
 
+    Two ways to use it: :meth:`push` (what :class:`MyoBleSource` does) holds packets back while
+    they arrive suspiciously late, to tell a stalled link (the packets come later in a burst:
+    keep the time line) from lost packets (re-anchor and report a gap); :meth:`stamp` decides at
+    once and treats every late packet as a loss.
+
     Parameters
     ----------
     rate : float
         Nominal sample rate, Hz.
     gap_seconds : float
-        A packet arriving this much later than the counter predicts marks a gap, s.
+        A packet arriving this much later than the counter predicts is suspicious (a stall or a
+        loss), s.
     gain : float
-        Fraction of a late arrival's lag absorbed into the offset per packet (0 < gain <= 1).
+        Fraction of a late arrival's lag absorbed into the offset per packet, at most ``gain``
+        times the packet's duration (0 < gain <= 1; follows clock-rate errors up to ``gain``).
+    confirm_seconds : float
+        :meth:`push` only: how long late packets are held (arrival time) before the lateness is
+        taken as a loss, s.
 
     Attributes
     ----------
@@ -114,49 +129,125 @@ class SampleClock:
         Samples stamped so far.
     gaps : list of (float, float, int)
         ``(time of the first sample after the gap, lag in s, estimated missing samples)``.
+    stalls : int
+        Late bursts that caught up again (no samples lost; times kept contiguous).
     """
 
-    def __init__(self, rate: float, gap_seconds: float = 0.25, gain: float = 0.02):
+    def __init__(self, rate: float, gap_seconds: float = 0.25, gain: float = 0.02,
+                 confirm_seconds: float = 0.1):
         if not (np.isfinite(rate) and rate > 0):
             raise InputError(f"sample rate must be > 0, got {rate!r}")
         if not (np.isfinite(gap_seconds) and gap_seconds > 0):
             raise InputError(f"gap_seconds must be > 0, got {gap_seconds!r}")
         if not 0 < gain <= 1:
             raise InputError(f"gain must be in (0, 1], got {gain!r}")
+        if not (np.isfinite(confirm_seconds) and confirm_seconds >= 0):
+            raise InputError(f"confirm_seconds must be >= 0, got {confirm_seconds!r}")
         self.rate = float(rate)
         self.gap_seconds = float(gap_seconds)
         self.gain = float(gain)
+        self.confirm_seconds = float(confirm_seconds)
         self.samples = 0
         self.gaps: list[tuple[float, float, int]] = []
+        self.stalls = 0
         self._offset: float | None = None
         self._last_time = -np.inf
+        self._count = 0  # samples pushed (stamped or held)
+        self._held: list[tuple[float, int, int, Any]] = []  # (arrival, k_first, n, payload)
 
     @property
     def lost_samples(self) -> int:
         """Estimated number of samples missing in all gaps."""
         return int(sum(g[2] for g in self.gaps))
 
-    def stamp(self, arrival: float, n_samples: int) -> np.ndarray:
-        """Return the times, shape (n_samples,), of the next packet, which arrived at ``arrival``."""
-        dt = 1.0 / self.rate
-        k_last = self.samples + n_samples - 1
-        if self._offset is None:
-            self._offset = arrival - k_last * dt
-        else:
-            lag = arrival - (self._offset + k_last * dt)
-            if lag > self.gap_seconds:
-                missing = max(int(round(lag * self.rate)), 1)
-                self._offset = arrival - k_last * dt
-                self.gaps.append((float(self._offset + self.samples * dt), float(lag), missing))
-            elif lag < 0:
-                self._offset += lag
-            else:
-                self._offset += self.gain * lag
-        times = self._offset + (self.samples + np.arange(n_samples)) * dt
+    @property
+    def holding(self) -> bool:
+        """True while late packets are held back by :meth:`push`."""
+        return bool(self._held)
+
+    def _lag(self, arrival: float, k_first: int, n: int) -> float:
+        return arrival - (self._offset + (k_first + n - 1) / self.rate)
+
+    def _times(self, k_first: int, n: int) -> np.ndarray:
+        times = self._offset + (k_first + np.arange(n)) / self.rate
         times = np.maximum(np.maximum.accumulate(times), self._last_time)
         self._last_time = float(times[-1])
-        self.samples += n_samples
+        self.samples += n
         return times
+
+    def _update(self, lag: float, n_samples: int) -> None:
+        if lag < 0:
+            self._offset += lag
+        else:  # at most gain x packet duration per packet: follows rate errors up to `gain`
+            self._offset += self.gain * min(lag, n_samples / self.rate)
+
+    def _gap(self, lag: float, k_first: int) -> None:
+        self._offset += lag
+        missing = max(int(round(lag * self.rate)), 1)
+        self.gaps.append((float(self._offset + k_first / self.rate), float(lag), missing))
+
+    def stamp(self, arrival: float, n_samples: int) -> np.ndarray:
+        """Times, shape (n_samples,), of the next packet, which arrived at ``arrival``, decided at
+        once (a packet later than ``gap_seconds`` always counts as a gap)."""
+        k_first = self._count
+        self._count += n_samples
+        if self._offset is None:
+            self._offset = arrival - (k_first + n_samples - 1) / self.rate
+        else:
+            lag = self._lag(arrival, k_first, n_samples)
+            if lag > self.gap_seconds:
+                self._gap(lag, k_first)
+            else:
+                self._update(lag, n_samples)
+        return self._times(k_first, n_samples)
+
+    def push(self, arrival: float, n_samples: int, payload: Any = None) -> list[tuple[np.ndarray, Any]]:
+        """Add a packet; return the packets whose times are now decided, as ``(times, payload)``.
+
+        In steady streaming that is the packet itself. A packet later than ``gap_seconds`` is held,
+        with the ones after it, until either a packet arrives on time again (a stall: all held
+        packets keep the old time line, ``stalls`` counts it) or ``confirm_seconds`` of arrival
+        time pass with every packet late (a loss: re-anchor by the smallest lag, count a gap).
+        Call :meth:`flush` when no packet arrives for a while.
+        """
+        k_first = self._count
+        self._count += n_samples
+        if self._offset is None:
+            self._offset = arrival - (k_first + n_samples - 1) / self.rate
+            return [(self._times(k_first, n_samples), payload)]
+        lag = self._lag(arrival, k_first, n_samples)
+        if not self._held:
+            if lag <= self.gap_seconds:
+                self._update(lag, n_samples)
+                return [(self._times(k_first, n_samples), payload)]
+            self._held.append((arrival, k_first, n_samples, payload))
+            return []
+        if lag <= self.gap_seconds:  # caught up: it was a stall, nothing lost
+            self.stalls += 1
+            held, self._held = self._held, []
+            out = [(self._times(k, n), p) for _, k, n, p in held]
+            self._update(lag, n_samples)
+            out.append((self._times(k_first, n_samples), payload))
+            return out
+        self._held.append((arrival, k_first, n_samples, payload))
+        if arrival - self._held[0][0] >= self.confirm_seconds:
+            return self._release_as_gap()
+        return []
+
+    def flush(self, now: float | None = None) -> list[tuple[np.ndarray, Any]]:
+        """Release held packets as a gap if held for ``confirm_seconds`` by ``now`` (always if
+        ``now`` is None). Returns ``(times, payload)`` pairs like :meth:`push`."""
+        if not self._held:
+            return []
+        if now is not None and now - self._held[0][0] < self.confirm_seconds:
+            return []
+        return self._release_as_gap()
+
+    def _release_as_gap(self) -> list[tuple[np.ndarray, Any]]:
+        held, self._held = self._held, []
+        lag = min(self._lag(a, k, n) for a, k, n, _ in held)
+        self._gap(lag, held[0][1])
+        return [(self._times(k, n), p) for _, k, n, p in held]
 
 
 def _bluetooth_unavailable(exc: BaseException) -> DeviceError:
@@ -425,6 +516,8 @@ class MyoBleSource:
             imu_samples=self.imu_clock.samples,
             emg_gaps=len(self.emg_clock.gaps),
             imu_gaps=len(self.imu_clock.gaps),
+            emg_stalls=self.emg_clock.stalls,
+            imu_stalls=self.imu_clock.stalls,
             emg_lost_samples_estimate=self.emg_clock.lost_samples,
             imu_lost_samples_estimate=self.imu_clock.lost_samples,
         )
@@ -538,6 +631,7 @@ class MyoBleSource:
             return
         finally:
             self._ready.set()
+        flusher = asyncio.ensure_future(self._flush_periodically())
         try:
             while not self._stop.is_set():
                 await self._wait_any(self._stop, self._disconnected)
@@ -552,7 +646,9 @@ class MyoBleSource:
                         )
                     break
         finally:
+            flusher.cancel()
             await self._shutdown()
+            self._flush_clocks(None)
 
     @staticmethod
     async def _wait_any(*events: asyncio.Event) -> None:
@@ -697,8 +793,8 @@ class MyoBleSource:
             self._counts["malformed_dropped"] += 1
             logger.debug("dropped malformed EMG packet: %s", exc)
             return
-        times = self.emg_clock.stamp(arrival, EMG_SAMPLES_PER_PACKET)
-        self._put(EmgBlock(t=times, emg=samples))
+        for times, emg in self.emg_clock.push(arrival, EMG_SAMPLES_PER_PACKET, samples):
+            self._put(EmgBlock(t=times, emg=emg))
 
     def _on_imu(self, sender, data: bytearray) -> None:
         arrival = self._clock() - self._t0
@@ -709,12 +805,26 @@ class MyoBleSource:
             self._counts["malformed_dropped"] += 1
             logger.debug("dropped malformed IMU packet: %s", exc)
             return
-        times = self.imu_clock.stamp(arrival, 1)
-        self._put(
-            ImuBlock(
-                t=times,
-                quaternion=reading.quaternion[None, :],
-                accel=reading.accel[None, :],
-                gyro=reading.gyro[None, :],
+        self._emit_imu(self.imu_clock.push(arrival, 1, reading))
+
+    def _emit_imu(self, released) -> None:
+        for times, reading in released:
+            self._put(
+                ImuBlock(
+                    t=times,
+                    quaternion=reading.quaternion[None, :],
+                    accel=reading.accel[None, :],
+                    gyro=reading.gyro[None, :],
+                )
             )
-        )
+
+    def _flush_clocks(self, now: float | None) -> None:
+        """Release packets the clocks hold back (late ones) once their fate is decided."""
+        for times, emg in self.emg_clock.flush(now):
+            self._put(EmgBlock(t=times, emg=emg))
+        self._emit_imu(self.imu_clock.flush(now))
+
+    async def _flush_periodically(self) -> None:
+        while True:
+            await asyncio.sleep(0.05)
+            self._flush_clocks(self._clock() - self._t0)
