@@ -8,7 +8,7 @@ Laplacian ``L^W = I - W`` (both built in :mod:`hsiopt.graphs.disk`). The algebra
 Two solvers give the same number:
 
 ``"dense"``
-    :func:`scipy.linalg.eigvalsh` on the dense matrix, asking only for eigenvalue index 1.
+    :func:`numpy.linalg.eigvalsh` on the dense matrix (ascending eigenvalues; index 1).
     O(M^3) time and O(M^2) memory: fine up to a few thousand agents.
 ``"sparse"``
     The null vector ``u`` of each matrix is known in closed form (``D^{1/2} 1`` for ``L^N``,
@@ -221,10 +221,10 @@ def _lambda2(graph, matrix, null_vector: np.ndarray, method: str, ordering: str)
 
 
 def _lambda2_dense(matrix) -> float:
-    from scipy.linalg import eigvalsh
-
+    # numpy's eigvalsh (LAPACK syevd, all eigenvalues) measured 2-10x faster at M = 1500 than
+    # scipy's subset_by_index=[1, 1] (syevr) on this machine.
     dense = matrix.toarray() if sp.issparse(matrix) else np.asarray(matrix, dtype=float)
-    value = eigvalsh(dense, subset_by_index=[1, 1])[0]
+    value = np.linalg.eigvalsh(dense)[1]
     return float(max(value, 0.0))
 
 
