@@ -289,3 +289,23 @@ def test_planner_like_problem_collapses_under_pruning():
     assert pruned.set_sizes == [1] * (N + 1)
     assert pruned.modes.tolist() == np.argmin(costs, axis=1).tolist()
     assert pruned.value == pytest.approx(solve(problem, "brute").value, rel=1e-10)
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 10_000), eps=st.sampled_from([0.0, 0.02, 0.2]),
+       relative=st.booleans())
+def test_prune_matrices_bound_on_random_psd_sets(seed, eps, relative):
+    from hsiopt.dslqr.pruning import prune_matrices
+
+    rng = np.random.default_rng(seed)
+    G = rng.standard_normal((14, 3, 3))
+    mats = G @ np.swapaxes(G, 1, 2) + 0.1 * np.eye(3)
+    keep, _ = prune_matrices(mats, eps=eps, relative=relative)
+    z = rng.standard_normal((300, 3))
+    z /= np.linalg.norm(z, axis=1, keepdims=True)
+    full = np.einsum("di,kij,dj->dk", z, mats, z).min(axis=1)
+    kept = np.einsum("di,kij,dj->dk", z, mats[keep], z).min(axis=1)
+    scale = np.abs(mats).max()
+    assert np.all(kept >= full - 1e-12)  # a subset can only raise the minimum
+    bound = (1 + eps) * full if relative else full + eps
+    assert np.all(kept <= bound + 1e-6 * scale)
