@@ -204,6 +204,13 @@ def test_thin_tiny_huge_and_far_polygons():
             assert_valid_fill(fill, vertices, m)
 
 
+def test_nearly_horizontal_edge_with_subnormal_height():
+    # found by hypothesis: dx/dy overflows to inf on the edge (1, 2e-311) -> (0, 0)
+    vertices = [(0.0, 0.0), (0.0, 2.0), (1.0, 2.22507386e-311)]
+    for m in (1, 2, 50):
+        assert_valid_fill(fill_polygon(vertices, m), vertices, m)
+
+
 def test_thin_polygon_narrower_than_spacing_still_gets_m_points():
     sliver = [(0, 0), (100, 30), (100, 30.05), (0, 0.05)]  # width 0.05, h0 ~ 0.3 for M = 60
     fill = fill_polygon(sliver, 60)

@@ -395,19 +395,25 @@ class _GridCounter:
         self.hx0 = np.minimum(a[horizontal, 0], b[horizontal, 0]) - self.row_tol
         self.hx1 = np.maximum(a[horizontal, 0], b[horizontal, 0]) + self.row_tol
         # vertices: the points within reach of the two edges meeting there are left to shapely
+        # margins are capped at twice the extent (beyond it a margin means "the whole row"), so
+        # nearly horizontal edges (|dy| subnormal, dx/dy overflowing) stay finite
+        cap = 2.0 * extent
         slope = np.zeros(len(a))
         d = b[~horizontal] - a[~horizontal]
-        slope[~horizontal] = np.abs(d[:, 0] / d[:, 1])
-        ratio = np.maximum(slope, np.roll(slope, 1))  # edges i (leaving vertex i) and i - 1
+        with np.errstate(divide="ignore", over="ignore"):
+            slope[~horizontal] = np.abs(d[:, 0] / d[:, 1])
+            ratio = np.maximum(slope, np.roll(slope, 1))  # edges i (leaving vertex i) and i - 1
+            vmargin = self.base_tol + (self.round_tol + self.row_tol) * (1.0 + ratio)
+            emargin = self.base_tol + self.round_tol * (1.0 + slope[~horizontal])
         self.vx, self.vy = a[:, 0], a[:, 1]
-        self.vmargin = self.base_tol + (self.round_tol + self.row_tol) * (1.0 + ratio)
+        self.vmargin = np.minimum(vmargin, cap)
         a, b = a[~horizontal], b[~horizontal]
         self.ex1, self.ey1 = a[:, 0], a[:, 1]
         self.edx = b[:, 0] - a[:, 0]
         self.edy = b[:, 1] - a[:, 1]
         self.eylo = np.minimum(a[:, 1], b[:, 1])
         self.eyhi = np.maximum(a[:, 1], b[:, 1])
-        self.emargin = self.base_tol + self.round_tol * (1.0 + np.abs(self.edx) / np.abs(self.edy))
+        self.emargin = np.minimum(emargin, cap)
 
     # grid coordinates: the single place where they are computed, so counts and points agree
     def _x(self, j, h, phase):
@@ -468,7 +474,7 @@ class _GridCounter:
         y = row_y[ridx]
         ok = (y >= self.eylo[edge]) & (y < self.eyhi[edge])
         edge, ridx, y = edge[ok], ridx[ok], y[ok]
-        x = self.ex1[edge] + (y - self.ey1[edge]) * (self.edx[edge] / self.edy[edge])
+        x = self.ex1[edge] + ((y - self.ey1[edge]) / self.edy[edge]) * self.edx[edge]
         margin = self.emargin[edge]
         # the half-open rule gives an even count on every row; if rounding ever broke that,
         # the row is left to shapely entirely
@@ -508,6 +514,8 @@ class _GridCounter:
         cand_hi = np.concatenate(
             [left_hi, right_hi, v_hi, e_hi, np.full(odd_rows.size, int(f1), dtype=np.int64)]
         )
+        cand_lo = np.maximum(cand_lo, int(f0))  # nothing outside the bounding box is inside
+        cand_hi = np.minimum(cand_hi, int(f1))
         lengths = np.maximum(cand_hi - cand_lo + 1, 0)
         amb_row = np.repeat(cand_row, lengths)
         cstarts = np.cumsum(lengths) - lengths
