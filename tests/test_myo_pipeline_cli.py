@@ -101,3 +101,16 @@ def test_decode_bad_recording_and_foreign_model(model_and_recording, tmp_path):
     short.write_text("t,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n" + rows + "\n")
     result = run_cli("pointer", "decode", str(model), str(tmp_path / "short"))
     assert result.returncode == 2 and "too short" in result.stderr
+
+
+def test_replay_streams_the_same_events_as_decode(model_and_recording, capsys):
+    model, prefix, _ = model_and_recording
+    assert main(["pointer", "decode", str(model), str(prefix), "--json", "--no-moves"]) == 0
+    decoded = json.loads(capsys.readouterr().out)["events"]
+    assert main(["pointer", "replay", str(model), str(prefix), "--speed", "200", "--jsonl"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    streamed = [json.loads(line) for line in lines]
+    assert sum(e["kind"] == "move" for e in streamed) == 600
+    actions = [e for e in streamed if e["kind"] != "move"]
+    assert [(e["t"], e["kind"], e["button"], e["step"]) for e in actions] == \
+        [(e["t"], e["kind"], e["button"], e["step"]) for e in decoded]

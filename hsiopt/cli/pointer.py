@@ -68,6 +68,26 @@ def register(subparsers) -> None:
     add_json_flag(decode)
     decode.set_defaults(handler=run_decode, command_path="pointer decode")
 
+    replay = sub.add_parser(
+        "replay",
+        help="stream pointer events from a recording at real speed (one line per event)",
+        description=(
+            "Plays RECORDING at --speed times real time through the live decoder and prints each "
+            "event as soon as it is final: a text line, or with --jsonl one JSON object per line "
+            "(the PointerEvent fields), for piping into a GUI."
+        ),
+    )
+    replay.add_argument("model", metavar="MODEL.json", help="model written by 'hsiopt gestures train'")
+    replay.add_argument("recording", metavar="RECORDING_PREFIX", help="recording to play")
+    _add_decoder_options(replay)
+    replay.add_argument("--speed", type=positive_float, default=1.0,
+                        help="playback speed relative to real time (1.0)")
+    replay.add_argument("--no-moves", action="store_true", help="print clicks and scrolls only")
+    replay.add_argument("--min-move", type=nonnegative_float, default=0.0, metavar="M",
+                        help="emit a move only after the pointer moved this far, m (0)")
+    replay.add_argument("--jsonl", action="store_true", help="one JSON object per event and line")
+    replay.set_defaults(handler=run_replay, command_path="pointer replay")
+
     demo = sub.add_parser(
         "demo",
         help="synthetic armband tracing a pentagon: events summary and tracking error",
@@ -94,18 +114,22 @@ def _format_event(e) -> str:
     return f"{e.t:8.3f} s  {what.get(e.kind, e.kind):12s} at ({e.x:+.3f}, {e.y:+.3f})  [{e.gesture}]"
 
 
-def run_decode(args: argparse.Namespace) -> int:
+def _load_inputs(args: argparse.Namespace, speed):
+    """Model, replay source, arm decoder and event mapper from the shared options."""
     from hsiopt.errors import InputError
     from hsiopt.myo.events import GestureEventMapper
     from hsiopt.myo.gestures import load_model
     from hsiopt.myo.kalman import ArmDecoder, PointerMapping
-    from hsiopt.myo.pipeline import decode_recording, summarize_events
     from hsiopt.myo.replay import ReplaySource
 
     if args.threshold is not None and not (0.0 <= args.threshold <= 1.0):
         raise InputError(f"--threshold must be in [0, 1], got {args.threshold}")
     model = load_model(args.model)
-    source = ReplaySource(args.recording, speed=None, rate=model.settings.rate)
+    if speed is None:
+        source = ReplaySource(args.recording, speed=None, emg_block=40, imu_block=10,
+                              rate=model.settings.rate)
+    else:
+        source = ReplaySource(args.recording, speed=speed, rate=model.settings.rate)
     recording = source.recording
     if len(recording.emg) < model.settings.window_samples:
         raise InputError(
@@ -121,8 +145,16 @@ def run_decode(args: argparse.Namespace) -> int:
         mapping=PointerMapping(gain=(-1.0 if args.flip_x else 1.0, -1.0 if args.flip_y else 1.0)),
     )
     mapper = GestureEventMapper.from_seconds(args.onset, args.release, 1.0 / model.settings.shift_s)
-    session = decode_recording(recording, model, arm=arm, mapper=mapper, threshold=args.threshold,
-                               min_move=args.min_move)
+    return model, source, arm, mapper
+
+
+def run_decode(args: argparse.Namespace) -> int:
+    from hsiopt.myo.pipeline import decode_session, summarize_events
+
+    model, source, arm, mapper = _load_inputs(args, speed=None)
+    recording = source.recording
+    session = decode_session(source, model, arm=arm, mapper=mapper, threshold=args.threshold,
+                             min_move=args.min_move)
     events = session.events
     summary = summarize_events(events)
     shown = [e for e in events if not (args.no_moves and e.kind == "move")]
@@ -149,6 +181,28 @@ def run_decode(args: argparse.Namespace) -> int:
         lines.append(f"IMU: {arm.invalid_samples} unusable samples skipped, {arm.gaps} gaps bridged")
     lines += [_format_event(e) for e in events if e.kind != "move"]
     return emit(args, payload, "\n".join(lines))
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    import sys
+
+    from hsiopt.io import dumps_json
+    from hsiopt.myo.pipeline import IntentionDecoder
+
+    model, source, arm, mapper = _load_inputs(args, speed=args.speed)
+    decoder = IntentionDecoder(model, arm=arm, mapper=mapper, threshold=args.threshold,
+                               min_move=args.min_move)
+    for event in decoder.run(source):
+        if args.no_moves and event.kind == "move":
+            continue
+        if args.jsonl:
+            sys.stdout.write(dumps_json(event.to_dict()) + "\n")
+        elif event.kind == "move":
+            sys.stdout.write(f"{event.t:8.3f} s  move         to ({event.x:+.3f}, {event.y:+.3f})\n")
+        else:
+            sys.stdout.write(_format_event(event) + "\n")
+        sys.stdout.flush()
+    return 0
 
 
 def run_demo(args: argparse.Namespace) -> int:
