@@ -443,7 +443,8 @@ class SyntheticArmband:
     realtime : bool
         Pace the blocks at the sample clock (sleeping), like a live band.
     chunk_seconds : float
-        Internal synthesis chunk, s (memory vs. latency; does not change the statistics).
+        Synthesis chunk of the endless stream (``seconds=None``), s; a finite schedule is
+        synthesized at once.
     """
 
     def __init__(
