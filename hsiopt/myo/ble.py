@@ -395,6 +395,8 @@ class MyoBleSource:
         ):
             if not (np.isfinite(value) and value > 0):
                 raise InputError(f"{label} must be > 0 seconds, got {value!r}")
+        if int(emg_mode) not in (EmgMode.NONE, EmgMode.SEND_RAW):
+            raise InputError("emg_mode must be 0 (none) or 3 (raw int8 at 200 Hz, the only one parsed)")
         if max_reconnect_attempts is not None and max_reconnect_attempts < 1:
             raise InputError("max_reconnect_attempts must be >= 1 or None")
         self.requested_address = address
