@@ -88,6 +88,9 @@ def test_single_agent_and_text_output(tmp_path, capsys):
     grid = write_csv(tmp_path / "grid.csv", [[i, j] for i in range(4) for j in range(3)])
     text = run_in_process(capsys, grid, "--radius", 1)
     assert "12 agents, 17 edges, connected" in text
+    lattice = write_csv(tmp_path / "lattice.csv", [[0.1 * i, 0.1 * j] for i in range(10) for j in range(10)])
+    slack = json.loads(run_in_process(capsys, lattice, "--radius", 0.1, "--rtol", 1e-9, "--json"))
+    assert slack["edges"] == 180
     assert "J_CON" in text and "lambda2^N" in text
 
 
@@ -112,6 +115,7 @@ BAD_INPUTS = [
     ("x,y\n0,0\n1,1\n", [], "--radius"),
     ("x,y\n0,0\n1,1\n", ["--radius", "1", "--kappa2", "0"], "--kappa2"),
     ("x,y\n0,0\n1,1\n", ["--radius", "1", "--method", "qr"], "--method"),
+    ("x,y\n0,0\n1,1\n", ["--radius", "1", "--rtol", "-1"], "--rtol"),
 ]
 # Each subprocess costs a Python start-up: run a representative subset end to end and every
 # case in-process through the same entry point (hsiopt.cli.main).

@@ -59,6 +59,19 @@ def test_points_exactly_at_distance_nu_are_neighbours():
     assert disk_graph(pythagoras, 4.999999).n_edges == 0
 
 
+def test_rtol_restores_lattice_links_lost_to_rounding():
+    spacing = 0.1
+    lattice = np.array([[i * spacing, j * spacing] for i in range(10) for j in range(10)])
+    exact = disk_graph(lattice, spacing)
+    # floating point: some unit links compute as 0.10000000000000003 > 0.1 (same as brute force)
+    assert exact.n_edges == int(brute_adjacency(lattice, spacing).sum()) // 2 < 180
+    slack = disk_graph(lattice, spacing, rtol=1e-9)
+    assert slack.n_edges == 180 and slack.radius == spacing
+    assert np.array_equal(slack.adjacency.toarray(), brute_adjacency(lattice, spacing * (1 + 1e-9)))
+    with pytest.raises(InputError, match="rtol"):
+        disk_graph(lattice, spacing, rtol=-1e-3)
+
+
 def test_matrices_match_networkx_and_dense_definitions_with_unequal_degrees():
     points = random_points(7, 60)
     graph = disk_graph(points, 2.2)

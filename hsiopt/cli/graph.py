@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hsiopt.cli._common import add_json_flag, emit, positive_float
+from hsiopt.cli._common import add_json_flag, emit, nonnegative_float, positive_float
 
 _METHODS = ("auto", "dense", "sparse")
 
@@ -23,6 +23,12 @@ def register(subparsers) -> None:
         "positions", metavar="POSITIONS.csv", help="two numeric columns x,y; optional header row"
     )
     parser.add_argument("--radius", type=positive_float, required=True, help="communication radius nu (> 0)")
+    parser.add_argument(
+        "--rtol",
+        type=nonnegative_float,
+        default=0.0,
+        help="relative slack: link iff distance <= nu (1 + rtol); e.g. 1e-9 for lattices at nu = spacing",
+    )
     parser.add_argument("--kappa1", type=positive_float, default=1e6, help="J_CON scale (1e6)")
     parser.add_argument("--kappa2", type=positive_float, default=0.05, help="scale inside log det (0.05)")
     parser.add_argument("--kappa3", type=positive_float, default=2e4, help="J_COM scale (2e4)")
@@ -80,6 +86,6 @@ def run(args) -> int:
     from hsiopt.io import read_points_csv
 
     positions = read_points_csv(args.positions, columns=2, name="positions")
-    graph = disk_graph(positions, args.radius)
+    graph = disk_graph(positions, args.radius, rtol=args.rtol)
     payload = graph_summary(graph, args.kappa1, args.kappa2, args.kappa3, method=args.method)
     return emit(args, payload, _format_text(payload, args.radius))

@@ -141,7 +141,7 @@ class DiskGraph:
         return (sp.identity(self.n_agents, format="csr") - self.metropolis_weights).tocsr()
 
 
-def disk_graph(positions, radius: float) -> DiskGraph:
+def disk_graph(positions, radius: float, rtol: float = 0.0) -> DiskGraph:
     """Build the nu-disk graph: edge (i, j) iff ``||p_i - p_j|| <= radius`` (i != j).
 
     Parameters
@@ -150,6 +150,12 @@ def disk_graph(positions, radius: float) -> DiskGraph:
         Agent positions (n = 2 in the paper; any dimension works).
     radius : float
         Communication radius nu > 0, same units as ``positions``.
+    rtol : float, optional
+        Relative slack: link when ``||p_i - p_j|| <= radius * (1 + rtol)``. The default 0 is the
+        paper's definition in floating point. Lattice formations whose spacing equals ``radius``
+        lose links to rounding (on the grid ``0.1 * k`` with radius 0.1, 40 of the 180 unit links
+        compute as ``0.10000000000000003``); ``rtol=1e-9`` keeps them. ``graph.radius`` stays
+        ``radius``.
 
     Returns
     -------
@@ -158,17 +164,27 @@ def disk_graph(positions, radius: float) -> DiskGraph:
     Raises
     ------
     InputError
-        Positions not finite or not a 2-D array with at least one row; radius not finite and > 0.
+        Positions not finite or not a 2-D array with at least one row; radius not finite and > 0;
+        rtol negative or not finite.
     """
     points = require_finite(positions, "positions", shape=(None, None))
     if points.shape[0] < 1:
         raise InputError("positions must contain at least one agent")
-    radius = float(radius)
+    try:
+        radius = float(radius)
+    except (TypeError, ValueError):
+        raise InputError(f"communication radius must be a number, got {radius!r}") from None
+    try:
+        rtol = float(rtol)
+    except (TypeError, ValueError):
+        raise InputError(f"rtol must be a number, got {rtol!r}") from None
     if not np.isfinite(radius) or radius <= 0:
         raise InputError(f"communication radius must be finite and > 0, got {radius!r}")
+    if not np.isfinite(rtol) or rtol < 0:
+        raise InputError(f"rtol must be finite and >= 0, got {rtol!r}")
     m = points.shape[0]
     tree = cKDTree(points)
-    pairs = tree.query_pairs(radius, output_type="ndarray")
+    pairs = tree.query_pairs(radius * (1.0 + rtol), output_type="ndarray")
     rows = np.concatenate([pairs[:, 0], pairs[:, 1]])
     cols = np.concatenate([pairs[:, 1], pairs[:, 0]])
     adjacency = sp.csr_matrix(
