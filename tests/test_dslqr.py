@@ -309,3 +309,12 @@ def test_prune_matrices_bound_on_random_psd_sets(seed, eps, relative):
     assert np.all(kept >= full - 1e-12)  # a subset can only raise the minimum
     bound = (1 + eps) * full if relative else full + eps
     assert np.all(kept <= bound + 1e-6 * scale)
+
+
+@pytest.mark.parametrize("method", ["brute", "exact", "pruned"])
+def test_gains_reproduce_the_controls(method):
+    problem = random_problem(n_states=3, n_modes=2, horizon=4, seed=2, n_inputs=2)
+    sol = solve(problem, method, eps=0.1 if method == "pruned" else 0.0)
+    assert sol.gains.shape == (4, 2, 3)
+    u = -np.einsum("lpn,ln->lp", sol.gains, sol.states[:-1])
+    np.testing.assert_allclose(u, sol.controls, atol=1e-12)

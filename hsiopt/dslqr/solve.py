@@ -60,6 +60,8 @@ class SwitchedLQRSolution:
         Wall-clock time of the solve including certificates.
     info : dict
         Method-specific details (candidate set sizes, SDP counts, solver status, ...).
+    gains : ndarray, shape (N, p, n)
+        Feedback gains of the returned trajectory: ``controls[l] = -gains[l] @ states[l]``.
     """
 
     method: str
@@ -73,6 +75,7 @@ class SwitchedLQRSolution:
     w_n: float | None = None
     seconds: float = 0.0
     info: dict = field(default_factory=dict)
+    gains: np.ndarray | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready summary with the keys of ``hsiopt dslqr --json``."""
@@ -189,11 +192,14 @@ def follow_policy(problem: SwitchedLQRProblem, sets: SwitchedRiccatiSets, x0=Non
     modes : ndarray of int, shape (N,)
     controls : ndarray, shape (N, p)
     states : ndarray, shape (N + 1, n)
+    gains : ndarray, shape (N, p, n)
+        ``controls[l] = -gains[l] @ states[l]``.
     """
     x = problem.x0.copy() if x0 is None else np.asarray(x0, dtype=float)
     states = [x]
     controls = []
     chosen = []
+    gains = []
     cost = 0.0
     for step in range(problem.horizon):
         cand = sets.candidates[step]
@@ -203,14 +209,27 @@ def follow_policy(problem: SwitchedLQRProblem, sets: SwitchedRiccatiSets, x0=Non
         P_next = sets.kept[step + 1][sets.parents[step][j]]
         A, B = problem.A[step, i], problem.B[step, i]
         Q, R = problem.Q[step, i], problem.R[step, i]
-        u = -riccati_gain(P_next, A, B, R) @ x
+        gain = riccati_gain(P_next, A, B, R)
+        u = -gain @ x
+        gains.append(gain)
         cost += float(x @ Q @ x + u @ R @ u)
         x = A @ x + B @ u
         states.append(x)
         controls.append(u)
         chosen.append(i)
     cost += float(x @ problem.Qf @ x)
-    return cost, np.array(chosen, dtype=int), np.array(controls), np.array(states)
+    return (cost, np.array(chosen, dtype=int), np.array(controls), np.array(states),
+            np.array(gains))
+
+
+def _sequence_gains(problem, modes) -> np.ndarray:
+    """LQR feedback gains (N, p, n) of a fixed mode sequence (backward Riccati recursion)."""
+    _, _, _, cost_to_go = sequence_riccati(problem, modes)
+    return np.array([
+        riccati_gain(cost_to_go[step + 1], problem.A[step, i], problem.B[step, i],
+                     problem.R[step, i])
+        for step, i in enumerate(modes)
+    ])
 
 
 def _sequence_from_index(indices: np.ndarray, m: int, N: int) -> np.ndarray:
@@ -303,7 +322,7 @@ def solve(
     if method != "pruned" and (eps != 0.0 or relative):
         raise ProblemError("eps and relative apply to method 'pruned' only")
     start = time.perf_counter()
-    set_sizes = policy_cost = w_n = lower_bound = None
+    set_sizes = policy_cost = w_n = lower_bound = gains = None
     info: dict = {}
     if method == "brute":
         out = _solve_brute(problem, max_sequences)
@@ -314,7 +333,7 @@ def solve(
                             max_set_size=max_set_size)
         x0 = problem.x0
         value = float(np.min(np.einsum("i,kij,j->k", x0, sets.kept[0], x0)))
-        policy_cost, modes, controls, states = follow_policy(problem, sets)
+        policy_cost, modes, controls, states, gains = follow_policy(problem, sets)
         set_sizes = sets.set_sizes()
         info["candidate_sizes"] = [int(sets.candidates[problem.horizon - k].shape[0])
                                    for k in range(1, problem.horizon + 1)]
@@ -330,6 +349,8 @@ def solve(
         value, controls, states, _ = sequence_riccati(problem, modes)
         info.update(miqp_info)
         info["miqp_objective"] = objective
+    if gains is None:
+        gains = _sequence_gains(problem, modes)
     if certify:
         from hsiopt.dslqr.certificates import bellman_lower_bound
 
@@ -341,5 +362,5 @@ def solve(
         method=method, value=float(value), modes=np.asarray(modes, dtype=int),
         controls=np.asarray(controls, dtype=float), states=np.asarray(states, dtype=float),
         set_sizes=set_sizes, lower_bound=lower_bound, policy_cost=policy_cost, w_n=w_n,
-        seconds=seconds, info=info,
+        seconds=seconds, info=info, gains=gains,
     )
