@@ -114,7 +114,10 @@ def test_dense_and_sparse_agree_on_random_disk_graphs(seed, m, density):
         else:
             assert dense == 0.0 and sparse == 0.0
     if graph.is_connected:
-        assert lambda2_normalized(graph) == pytest.approx(nx_normalized_lambda2(graph), rel=1e-9)
+        l2n = lambda2_normalized(graph)
+        assert l2n == pytest.approx(nx_normalized_lambda2(graph), rel=1e-9)
+        # trace(L^N) = M and lambda_2 is the smallest of the M - 1 non-zero eigenvalues
+        assert l2n <= m / (m - 1) + 1e-12
 
 
 def test_disconnected_is_exactly_zero_and_single_agent_is_inf():
