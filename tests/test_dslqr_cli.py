@@ -42,9 +42,15 @@ def test_pruned_certificate_on_time_varying_example():
     tol = 1e-7 * out["value"]
     assert out["lower_bound"] <= out["policy_cost"] + tol
     assert out["policy_cost"] <= out["w_n"] + tol <= out["value"] + 2 * tol
-    text = run_cli(TIME_VARYING, "--method", "pruned", "--certify")
-    assert text.returncode == 0
-    assert "certificate: LB" in text.stdout and "(time-varying)" in text.stdout
+
+
+def test_text_output_prints_the_certificate_chain(capsys):
+    from hsiopt.cli import main
+
+    assert main(["dslqr", str(TIME_VARYING), "--method", "pruned", "--certify"]) == 0
+    text = capsys.readouterr().out
+    assert "certificate: LB" in text and "(time-varying)" in text
+    assert "modes (0-based): 1 1 1 1 0 0" in text
 
 
 def _write(tmp_path, data, name="p.json"):
