@@ -134,6 +134,8 @@ def test_connectivity_and_communication_costs_against_dense_definitions():
     sign, logdet = np.linalg.slogdet(kappa2 * gram)
     assert sign > 0
     assert connectivity_cost(graph, kappa1, kappa2) == pytest.approx(-kappa1 * logdet, rel=1e-11)
+    precomputed = connectivity_cost(graph, kappa1, kappa2, logdet=logdet_G(graph))
+    assert precomputed == connectivity_cost(graph, kappa1, kappa2)
     adj = graph.adjacency.toarray()
     ones = np.ones(m)
     want_com = kappa3 * math.log(graph.radius**2 * (ones @ adj @ ones))

@@ -47,6 +47,7 @@ def graph_summary(graph, kappa1: float, kappa2: float, kappa3: float, method: st
     from hsiopt.graphs.costs import communication_cost, connectivity_cost, logdet_G
     from hsiopt.graphs.spectral import lambda2_metropolis, lambda2_normalized
 
+    logdet = logdet_G(graph)
     return {
         "agents": graph.n_agents,
         "edges": graph.n_edges,
@@ -54,8 +55,8 @@ def graph_summary(graph, kappa1: float, kappa2: float, kappa3: float, method: st
         "components": graph.n_components,
         "lambda2_normalized": lambda2_normalized(graph, method=method),
         "lambda2_metropolis": lambda2_metropolis(graph, method=method),
-        "logdet_G": logdet_G(graph),
-        "J_con": connectivity_cost(graph, kappa1, kappa2),
+        "logdet_G": logdet,
+        "J_con": connectivity_cost(graph, kappa1, kappa2, logdet=logdet),
         "J_com": communication_cost(graph, kappa3),
     }
 

@@ -149,7 +149,11 @@ def logdet_G_dense(graph) -> float:
 
 
 def connectivity_cost(
-    graph, kappa1: float = 1e6, kappa2: float = 0.05, ordering: str = DEFAULT_ORDERING
+    graph,
+    kappa1: float = 1e6,
+    kappa2: float = 0.05,
+    ordering: str = DEFAULT_ORDERING,
+    logdet: float | None = None,
 ) -> float:
     """Connectivity cost J_CON = -kappa1 log det(kappa2 G) = -kappa1 (log det G + (M-1) log kappa2).
 
@@ -160,6 +164,8 @@ def connectivity_cost(
         Positive scaling constants (paper: 1e6 and 0.05).
     ordering : str
         Ordering of the sparse factorization (see :func:`logdet_G`).
+    logdet : float, optional
+        ``logdet_G(graph)`` if already computed (skips the factorization).
 
     Returns
     -------
@@ -173,7 +179,9 @@ def connectivity_cost(
     """
     kappa1 = _positive(kappa1, "kappa1")
     kappa2 = _positive(kappa2, "kappa2")
-    value = logdet_G(graph, ordering=ordering)
+    value = logdet_G(graph, ordering=ordering) if logdet is None else float(logdet)
+    if math.isnan(value):
+        raise InputError("logdet must not be NaN")
     if value == -math.inf:
         return math.inf
     m = graph.n_agents
