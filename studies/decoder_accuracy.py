@@ -13,7 +13,8 @@ Accuracy is over all feature frames against the majority true gesture in each wi
 ("all"), and over frames whose window holds one gesture only ("steady").
 
 Outputs in ``out_dir``: ``results.csv`` (every run), ``feature_sets.png`` + ``feature_sets.csv``,
-``scenarios.png`` + ``scenarios.csv``, ``confusion.png`` + ``confusion.json``, ``summary.json``.
+``scenarios.png`` + ``scenarios.csv``, ``confusion.png`` + ``confusion.json``, ``baum_welch.csv``
+(Baum-Welch refinement vs the supervised initialisation alone), ``summary.json``.
 """
 
 from __future__ import annotations
@@ -57,34 +58,38 @@ def _run_seed(seed: int, feature_sets, live_seconds: float, scenarios) -> list[d
         _, emg, labels = synthesize_emg(schedule, seed=int(s[6]) + k, session=sessions[name])
         live[name] = (emg, labels)
     rows = []
-    for features in feature_sets:
-        for window_s, shift_s in WINDOWS:
-            for covariance in COVARIANCES:
-                model = GestureHMM(features=features, covariance_type=covariance,
-                                   window_s=window_s, shift_s=shift_s)
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    model.fit_calibration(calibration)
-                for name in scenarios:
-                    emg, labels = live[name]
-                    truth, pure = window_labels(labels, model.settings)
-                    _, X = model.features(emg)
-                    decoded = {"hmm": model.decode(emg).states,
-                               "per_window": model.classify_windows(X)}
-                    for decoder, states in decoded.items():
-                        rows.append({
-                            "seed": seed, "features": features, "covariance": covariance,
-                            "window_s": window_s, "shift_s": shift_s, "scenario": name,
-                            "decoder": decoder,
-                            "accuracy": float(np.mean(states == truth)),
-                            "accuracy_steady": float(np.mean(states[pure] == truth[pure])),
-                            "baum_welch_used": bool(model.training_["baum_welch_used"]),
-                            "confusion": confusion_matrix(states, truth).tolist(),
-                        })
+    runs = [(f, w, c, 10) for f in feature_sets for w in WINDOWS for c in COVARIANCES]
+    # supervised initialisation only (no Baum-Welch), for the default and the paper's decoder
+    runs += [("logvar", (0.5, 0.1), "full", 0), ("mean_std", (1.0, 0.2), "diag", 0)]
+    for features, (window_s, shift_s), covariance, n_iter in runs:
+        if features not in feature_sets:
+            continue
+        model = GestureHMM(features=features, covariance_type=covariance,
+                           window_s=window_s, shift_s=shift_s, n_iter=n_iter)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model.fit_calibration(calibration)
+        for name in scenarios:
+            emg, labels = live[name]
+            truth, pure = window_labels(labels, model.settings)
+            _, X = model.features(emg)
+            decoded = {"hmm": model.decode(emg).states,
+                       "per_window": model.classify_windows(X)}
+            for decoder, states in decoded.items():
+                rows.append({
+                    "seed": seed, "features": features, "covariance": covariance,
+                    "window_s": window_s, "shift_s": shift_s, "n_iter": n_iter,
+                    "scenario": name, "decoder": decoder,
+                    "accuracy": float(np.mean(states == truth)),
+                    "accuracy_steady": float(np.mean(states[pure] == truth[pure])),
+                    "baum_welch_used": bool(model.training_["baum_welch_used"]),
+                    "confusion": confusion_matrix(states, truth).tolist(),
+                })
     return rows
 
 
 def _mean(rows, **where) -> float:
+    where.setdefault("n_iter", 10)
     values = [r["accuracy"] for r in rows if all(r[k] == v for k, v in where.items())]
     return float(np.mean(values)) if values else float("nan")
 
@@ -122,7 +127,7 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
                          "covariance": covariance}
                 for decoder in ("hmm", "per_window"):
                     where = dict(window_s=window_s, features=features, covariance=covariance,
-                                 scenario="same_sitting", decoder=decoder)
+                                 scenario="same_sitting", decoder=decoder, n_iter=10)
                     entry[f"{decoder}_accuracy"] = _mean(rows, **where)
                     steady = [r["accuracy_steady"] for r in rows
                               if all(r[k] == v for k, v in where.items())]
@@ -213,7 +218,7 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
     cfg = configs["hsiopt_default"]
     conf = np.zeros((5, 5), dtype=int)
     for r in rows:
-        if (r["scenario"] == "same_sitting" and r["decoder"] == "hmm"
+        if (r["scenario"] == "same_sitting" and r["decoder"] == "hmm" and r["n_iter"] == 10
                 and all(r[k] == v for k, v in cfg.items())):
             conf += np.asarray(r["confusion"])
     if conf.sum() == 0:  # quick mode without the default's feature set cannot happen, but be safe
@@ -238,6 +243,20 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
         {"gestures": list(GESTURES), "config": cfg, "scenario": "same_sitting",
          "counts": conf.tolist(), "row_normalised": norm.round(4).tolist()}, indent=1) + "\n")
 
+    # ---- Baum-Welch refinement vs the supervised initialisation alone (numbers only)
+    bw_rows = []
+    for label in ("hsiopt_default", "paper"):
+        for n_iter in (0, 10):
+            for scenario in SCENARIOS:
+                bw_rows.append({"config": label, **configs[label], "n_iter": n_iter,
+                                "scenario": scenario,
+                                "hmm_accuracy": _mean(rows, scenario=scenario, decoder="hmm",
+                                                      n_iter=n_iter, **configs[label])})
+    with (out / "baum_welch.csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(bw_rows[0]))
+        writer.writeheader()
+        writer.writerows(bw_rows)
+
     default_entry = next(e for e in table if e["features"] == "logvar" and e["window_s"] == 0.5
                          and e["covariance"] == "full")
     summary = {
@@ -254,12 +273,17 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
                                                 "hmm_accuracy_steady")},
         "scenarios_hmm_default": {s: _mean(rows, scenario=s, decoder="hmm",
                                            **configs["hsiopt_default"]) for s in SCENARIOS},
+        "baum_welch_vs_supervised_same_sitting": {
+            f"{r['config']}_n_iter_{r['n_iter']}": r["hmm_accuracy"] for r in bw_rows
+            if r["scenario"] == "same_sitting"},
         "default_is_best": best["features"] == "logvar" and best["covariance"] == "full"
         and best["window_s"] == 0.5,
         "trainings": len(rows) // (2 * len(SCENARIOS)),
-        "baum_welch_fallbacks": sum(not r["baum_welch_used"] for r in rows) // (2 * len(SCENARIOS)),
+        "baum_welch_fallbacks": sum(not r["baum_welch_used"] for r in rows if r["n_iter"] > 0)
+        // (2 * len(SCENARIOS)),
         "files": ["results.csv", "feature_sets.png", "feature_sets.csv", "scenarios.png",
-                  "scenarios.csv", "confusion.png", "confusion.json", "summary.json"],
+                  "scenarios.csv", "confusion.png", "confusion.json", "baum_welch.csv",
+                  "summary.json"],
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     return summary
