@@ -206,3 +206,24 @@ def test_recenter_moves_the_origin_to_the_current_direction():
     rest = dec.process_block(ImuBlock(block.t[100:], block.quaternion[100:], block.accel[100:],
                                       block.gyro[100:]))
     assert _rms(rest.position, truth[100:] - here) < 1e-3
+
+
+def test_single_sample_measurements_equal_the_array_path():
+    rng = np.random.default_rng(7)
+    n = 400
+    yaw = np.cumsum(rng.normal(0.0, 0.2, n)) + 3.0   # wanders across ±180°
+    pitch = np.clip(np.cumsum(rng.normal(0.0, 0.05, n)), -1.4, 1.4)
+    roll = rng.uniform(-3, 3, n)
+    q = 1.3 * quaternion_from_euler(yaw, pitch, roll)
+    q[50] = 0.0
+    g = rng.normal(0.0, 30.0, (n, 3))
+    g[80, 1] = np.nan
+    rows = ArmDecoder(center="first")
+    one_by_one = np.array([rows.measurements(q[k:k + 1], g[k:k + 1])[0] for k in range(n)])
+    whole = ArmDecoder(center="first").measurements(q, g)
+    np.testing.assert_allclose(one_by_one, whole, atol=1e-9, equal_nan=True)
+    assert np.isnan(whole[[50, 80]]).all()
+    # unwrapped across the ±180° cut: the input yaw (continuous) relative to the first sample
+    ok = ~np.isnan(whole[:, 0])
+    np.testing.assert_allclose(whole[ok, 0], 0.6 * (yaw[ok] - yaw[0]), atol=1e-9)
+    assert np.ptp(yaw) > 2 * np.pi

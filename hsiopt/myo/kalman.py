@@ -393,6 +393,8 @@ class ArmDecoder:
         if q.shape[0] != g.shape[0] or q.shape[1:] != (4,) or g.shape[1:] != (3,):
             raise InputError(f"need quaternion (n, 4) and gyro (n, 3), got {q.shape} and {g.shape}")
         n = q.shape[0]
+        if n == 1:
+            return np.array([self._measurement_row(q[0].tolist(), g[0].tolist())])
         z = np.full((n, 4), np.nan)
         if n == 0:
             return z
@@ -417,6 +419,34 @@ class ArmDecoder:
         cy, cp = self._center
         z[valid] = self.r_arm * np.column_stack([unwrapped - cy, pitch - cp, rates])
         return z
+
+    def _measurement_row(self, q: list, g: list) -> list:
+        """:meth:`measurements` for one sample in plain floats (live streams: one IMU sample per
+        notification; ~10x cheaper than the array path, same formulas)."""
+        nan = math.nan
+        w, x, y, z = q
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        if not (0.5 < norm < 1.5) or not all(math.isfinite(v) for v in g):
+            return [nan, nan, nan, nan]
+        w, x, y, z = w / norm, x / norm, y / norm, z / norm
+        roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+        pitch = math.asin(min(1.0, max(-1.0, 2 * (w * y - z * x))))
+        yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        q_rate, r_rate = math.radians(g[1]), math.radians(g[2])
+        cos_pitch = max(math.cos(pitch), 1e-3)
+        sin_roll, cos_roll = math.sin(roll), math.cos(roll)
+        yaw_rate = (q_rate * sin_roll + r_rate * cos_roll) / cos_pitch
+        pitch_rate = q_rate * cos_roll - r_rate * sin_roll
+        prev = yaw if self._last_raw_yaw is None else self._last_raw_yaw
+        step = (yaw - prev + math.pi) % (2 * math.pi) - math.pi
+        unwrapped = (yaw if self._yaw_unwrapped is None else self._yaw_unwrapped) + step
+        self._last_raw_yaw = yaw
+        self._yaw_unwrapped = unwrapped
+        if self._center is None:
+            self._center = (unwrapped, pitch)
+        cy, cp = self._center
+        r = self.r_arm
+        return [r * (unwrapped - cy), r * (pitch - cp), r * yaw_rate, r * pitch_rate]
 
     def _skip_sample(self, t: float) -> None:
         """An unusable sample: a prediction-only step (nothing before the first good sample)."""
