@@ -167,9 +167,11 @@ class SwitchedLQRProblem:
         modes = list(modes)
         if not modes:
             raise ProblemError("a switched LQR problem needs at least one mode")
-        x0 = _as_array(x0, "x0").reshape(-1) if np.ndim(x0) <= 1 else None
-        if x0 is None:
-            raise ProblemError("x0 must be a vector")
+        x0 = _as_array(x0, "x0")
+        if x0.ndim == 2 and 1 in x0.shape:  # a column or row vector
+            x0 = x0.reshape(-1)
+        if x0.ndim != 1:
+            raise ProblemError(f"x0 must be a vector, got shape {x0.shape}")
         n = x0.size
         if n == 0:
             raise ProblemError("x0 is empty")

@@ -27,8 +27,15 @@ from hsiopt.errors import ProblemError
 METHODS = ("brute", "exact", "pruned", "miqp")
 #: Default limit of ``brute`` (number of mode sequences).
 MAX_SEQUENCES = 10**6
-#: Default limit of ``exact`` (matrices in one switched Riccati set).
+#: Default limit of ``exact``: matrices in one switched Riccati set (for n <= 3) ...
 MAX_SET_SIZE = 2 * 10**6
+#: ... and matrix entries in one set (about 160 MB of float64), whichever is smaller.
+MAX_SET_ENTRIES = 2 * 10**7
+
+
+def default_max_set_size(n_states: int) -> int:
+    """Default ``max_set_size`` for ``n_states``: ``min(MAX_SET_SIZE, MAX_SET_ENTRIES / n^2)``."""
+    return int(min(MAX_SET_SIZE, MAX_SET_ENTRIES // max(1, n_states**2)))
 
 
 @dataclass
@@ -123,7 +130,7 @@ class SwitchedRiccatiSets:
 
 
 def riccati_sets(problem: SwitchedLQRProblem, eps: float | None = None, relative: bool = False,
-                 max_set_size: int = MAX_SET_SIZE) -> SwitchedRiccatiSets:
+                 max_set_size: int | None = None) -> SwitchedRiccatiSets:
     """Compute the switched Riccati sets backwards from ``Q_f``.
 
     Parameters
@@ -134,12 +141,15 @@ def riccati_sets(problem: SwitchedLQRProblem, eps: float | None = None, relative
         (eps-)algebraic redundancy (:func:`hsiopt.dslqr.pruning.prune_matrices`).
     relative : bool
         Multiplicative relaxation ``(1 + eps) P`` instead of additive ``P + eps I``.
-    max_set_size : int
-        Refuse (``ProblemTooLargeError``) when a candidate set would exceed this many matrices.
+    max_set_size : int, optional
+        Refuse (``ProblemTooLargeError``) when a candidate set would exceed this many matrices;
+        default :func:`default_max_set_size`.
     """
     from hsiopt.dslqr.pruning import MarginSDP, dedupe_matrices, prune_matrices
 
     N, m, n = problem.horizon, problem.n_modes, problem.n_states
+    if max_set_size is None:
+        max_set_size = default_max_set_size(n)
     kept = [None] * (N + 1)
     candidates = [None] * N
     modes = [None] * N
@@ -271,7 +281,7 @@ def solve(
     relative: bool = False,
     certify: bool = False,
     max_sequences: int = MAX_SEQUENCES,
-    max_set_size: int = MAX_SET_SIZE,
+    max_set_size: int | None = None,
 ) -> SwitchedLQRSolution:
     """Solve a switched LQR problem.
 
@@ -291,7 +301,8 @@ def solve(
     certify : bool
         Also compute the Bellman-inequality SDP lower bound (any method).
     max_sequences, max_set_size : int
-        Limits of ``brute`` and ``exact``.
+        Limits of ``brute`` (sequences) and ``exact``/``pruned`` (matrices in one set; default
+        ``min(2e6, 2e7 / n^2)``).
 
     Returns
     -------
