@@ -618,10 +618,13 @@ def fill_polygon(
       ``N(lo) >= M > N(hi)`` (grow/shrink by 1.25), then narrow it with log-log interpolation
       steps (``N ~ h^-2``) while they find new counts, else bisection (at most ``max_bisections``
       steps, until ``hi / lo - 1 < min(1e-9, max(1e-12, 1e-7 / M))``). The first spacing met with
-      ``N(h) == M`` is returned. This always finds such a spacing when the count changes by one
-      point at a time near the jump it converges to; symmetric shapes make pairs of points cross the
-      boundary together, which is why further phases are tried. Grid points on a lattice line
-      parallel to an edge (axis-aligned edges, rational slopes such as 8/5) cross together for
+      ``N(h) == M`` is then moved to the middle of its plateau (the range of spacings around it
+      with ``N = M``, located to about 1/64 of its width; the move is kept only if the middle still
+      gives M), so that the grid can grow or shrink the most before a point crosses the boundary.
+      The search finds an exact spacing whenever the count changes by one point at a time near
+      the jump it converges to; symmetric shapes make pairs of points cross the boundary
+      together, which is why further phases are tried. Grid points on a lattice line parallel to
+      an edge (axis-aligned edges, rational slopes such as 8/5) cross together for
       every phase and spacing; then only the tie-break helps.
     * Tie-break when no phase gives an exact fit: among all evaluated (spacing, phase) pairs take
       the one with the smallest count ``N > M`` (ties: spacing closest to ``h0`` in ratio, then
@@ -763,11 +766,42 @@ def fill_polygon(
                 hi, n_hi = mid, n
         return None
 
+    def plateau_end(h_star: float, p: int, direction: int) -> float:
+        """Approximate end of the plateau N = M around h_star on one side (direction -1 or +1).
+
+        Steps out by relative 1/(2M), doubling, up to 25 %, until N != M; then bisects 6 times.
+        Returns the last spacing known to give N = M.
+        """
+        inner, step = h_star, 1.0 / (2.0 * m)
+        outer = None
+        while step <= 0.25:
+            h = h_star * (1.0 + step) ** direction
+            if count_at(h, p) != m:
+                outer = h
+                break
+            inner, step = h, 2.0 * step
+        if outer is None:
+            return inner
+        for _ in range(6):
+            mid = 0.5 * (inner + outer)
+            if count_at(mid, p) == m:
+                inner = mid
+            else:
+                outer = mid
+        return inner
+
     for p in range(len(phases)):
         if evaluations >= max_evaluations:
             break
         h_exact = search_phase(p)
         if h_exact is not None:
+            # move to the middle of the range of spacings that give exactly M: the grid can then
+            # grow or shrink the most before a point crosses the boundary
+            left = plateau_end(h_exact, p, -1)
+            right = plateau_end(h_exact, p, +1)
+            h_mid = 0.5 * (left + right)
+            if count_at(h_mid, p) == m:
+                h_exact = h_mid
             found = (h_exact, p)
             break
 
