@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hsiopt.errors import InputError
-from hsiopt.myo.arm_motion import DEFAULT_R_ARM, euler_from_quaternion, euler_rates_from_gyro
+from hsiopt.myo.arm_motion import DEFAULT_R_ARM
 from hsiopt.myo.samples import IMU_RATE_HZ, ImuBlock
 
 __all__ = [
@@ -404,9 +404,19 @@ class ArmDecoder:
                      & (norm > 0.5) & (norm < 1.5))
         if not np.any(valid):
             return z
-        qv, gv = q[valid], g[valid]
-        yaw, pitch, _ = euler_from_quaternion(qv)
-        rates = euler_rates_from_gyro(qv, gv)
+        qv = q[valid] / norm[valid, None]
+        omega = np.deg2rad(g[valid])
+        w, x, y, zq = qv[:, 0], qv[:, 1], qv[:, 2], qv[:, 3]
+        # the formulas of arm_motion.euler_from_quaternion / euler_rates_from_gyro, in one pass
+        roll = np.arctan2(2 * (w * x + y * zq), 1 - 2 * (x * x + y * y))
+        pitch = np.arcsin(np.clip(2 * (w * y - zq * x), -1.0, 1.0))
+        yaw = np.arctan2(2 * (w * zq + x * y), 1 - 2 * (y * y + zq * zq))
+        sin_roll, cos_roll = np.sin(roll), np.cos(roll)
+        cos_pitch = np.maximum(np.cos(pitch), 1e-3)
+        rates = np.column_stack([
+            (omega[:, 1] * sin_roll + omega[:, 2] * cos_roll) / cos_pitch,
+            omega[:, 1] * cos_roll - omega[:, 2] * sin_roll,
+        ])
         prev = yaw[0] if self._last_raw_yaw is None else self._last_raw_yaw
         steps = np.diff(np.concatenate([[prev], yaw]))
         steps = (steps + np.pi) % (2 * np.pi) - np.pi
