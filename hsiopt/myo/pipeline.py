@@ -591,13 +591,17 @@ class NoisyArmSource:
         Pivot-to-fingertip distance, m.
     seed : int, optional
         Noise seed.
+    record_imu : bool
+        Keep every emitted IMU block for :meth:`emitted_imu` (switch off for endless streams).
     **noise
         ``orientation_noise_deg``, ``gyro_noise_dps``, ``gyro_bias_dps``, ``accel_noise_g``,
         ``yaw_drift_dps``, ``center_yaw``, ``center_pitch``, ``roll`` for ``simulate_arm_imu``.
     """
 
-    def __init__(self, source, vertices, speed: float = 0.2, r_arm: float = 0.6, seed=None, **noise):
+    def __init__(self, source, vertices, speed: float = 0.2, r_arm: float = 0.6, seed=None,
+                 record_imu: bool = True, **noise):
         self.source = source
+        self.record_imu = bool(record_imu)
         self.vertices = np.asarray(vertices, dtype=float)
         self.speed = float(speed)
         self.r_arm = float(r_arm)
@@ -625,7 +629,8 @@ class NoisyArmSource:
                 q, a, g = simulate_arm_imu(block.t, self.vertices, self.r_arm, path_kind="polygon",
                                            speed=self.speed, seed=self._rng, **self.noise)
                 out = ImuBlock(t=block.t, quaternion=q, accel=a, gyro=g)
-                self._emitted.append(out)
+                if self.record_imu:
+                    self._emitted.append(out)
                 yield out
             else:
                 yield block
