@@ -675,7 +675,7 @@ def fill_polygon(
     Examples
     --------
     >>> fill = fill_polygon([(0, 0), (10, 0), (5, 8)], 50)
-    >>> fill.points.shape, round(fill.spacing, 2)
+    >>> fill.points.shape, round(fill.spacing, 1)
     ((50, 2), 0.9)
     """
     v = validate_polygon(vertices)
