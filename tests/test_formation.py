@@ -156,7 +156,7 @@ def test_self_intersection_message_names_the_crossing_edges():
         validate_polygon([(0, 0), (1, 1), (1, 0), (0, 1)])
 
 
-@pytest.mark.parametrize("bad", [0, -3, 2.5, True, "7", None])
+@pytest.mark.parametrize("bad", [0, -3, 2.5, True, "7", None, 10**9])
 def test_bad_agent_counts_raise_input_error(bad):
     with pytest.raises(InputError):
         fill_polygon(TRIANGLE, bad)

@@ -271,6 +271,9 @@ def _r2_phases(count: int) -> tuple[tuple[float, float], ...]:
 #: (mirror pairs, whole rows along horizontal edges) that make the count jump over M.
 GRID_PHASES: tuple[tuple[float, float], ...] = _r2_phases(5)
 
+#: Largest number of agents accepted (memory: a fill of M points holds a few (M, 2) arrays).
+MAX_AGENTS = 10_000_000
+
 #: Default cap on grid counts evaluated over all phases before falling back to the tie-break rule.
 MAX_EVALUATIONS = 200
 
@@ -585,6 +588,8 @@ def _check_n_agents(n_agents) -> int:
         raise InputError(f"number of agents must be an integer >= 1, got {n_agents!r}") from None
     if m < 1:
         raise InputError(f"number of agents must be >= 1, got {m}")
+    if m > MAX_AGENTS:
+        raise InputError(f"number of agents {m} exceeds the supported maximum {MAX_AGENTS}")
     return m
 
 
@@ -659,7 +664,7 @@ def fill_polygon(
     PolygonError
         (a subclass) if the polygon is invalid.
     InputError
-        If ``n_agents`` is not an integer >= 1.
+        If ``n_agents`` is not an integer in ``1 .. MAX_AGENTS`` (10^7).
     SolverError
         If no spacing ``>= MIN_RELATIVE_SPACING * extent`` puts at least M grid points in the
         polygon (a polygon thinner than about a millionth of its length, or M far beyond 10^8).
