@@ -93,7 +93,6 @@ def test_transition_matrix_is_order_free(model):
     off = A[~np.eye(5, dtype=bool)]
     np.testing.assert_allclose(off, 0.05)
     np.testing.assert_allclose(model.startprob_, 0.2)
-    assert model.training_["baum_welch_used"]
 
 
 def test_log_emission_matches_scipy(model, diag_model, calibration):
@@ -166,9 +165,9 @@ def test_live_order_reverse_of_calibration_is_decoded(model, session):
     result = model.decode(live)
     truth, pure = window_labels(labels, model.settings)
     assert accuracy(result.states[pure], truth[pure]) >= 0.95
-    # the decoded runs (of at least 3 frames) follow the reverse order: transitions that never
+    # the decoded runs (of at least 5 frames = 0.5 s) follow the reverse order: transitions that never
     # occur in the calibration (rest -> wave_down, wave_down -> wave_up, ...) are taken
-    runs = [k for k, g in itertools.groupby(result.states) if len(list(g)) >= 3]
+    runs = [k for k, g in itertools.groupby(result.states) if len(list(g)) >= 5]
     runs = [k for i, k in enumerate(runs) if i == 0 or k != runs[i - 1]]
     assert runs == [GESTURES.index(g) for g, _ in reverse]
 
@@ -206,6 +205,31 @@ def test_swapped_states_fall_back_to_supervised(monkeypatch, calibration):
     assert any("swapped or merged" in w for w in m.training_["warnings"])
     assert any("swapped" in str(c.message) for c in caught)
     np.testing.assert_array_equal(m.means_, supervised.means_)
+
+
+def test_baum_welch_kept_only_if_decoding_agrees_better_with_the_protocol():
+    """On a calibration where the user lags the cues by 0.7 s, refinement helps and is kept;
+    on one that follows the cues it makes transition frames worse and is rejected."""
+    session = random_session(0)
+    used = []
+    for lag in (0.0, 0.7):
+        schedule = ([("rest", lag)] if lag else []) + calibration_schedule()
+        _, emg, _ = synthesize_emg(schedule, seed=1, session=session)
+        m = GestureHMM().fit_calibration(emg)
+        info = m.training_
+        sup, bw = info["protocol_agreement_supervised"], info["protocol_agreement_baum_welch"]
+        assert info["baum_welch_used"] == (bw >= sup)
+        if not info["baum_welch_used"]:
+            np.testing.assert_array_equal(m.means_, GestureHMM(n_iter=0).fit_calibration(emg).means_)
+            assert "kept the supervised" in info["baum_welch_rejected"]
+        # the agreement is what forward decoding of the calibration gives
+        t, X = m.features(emg)
+        truth = protocol_frame_labels(t - 0.25, 1e-9, GESTURES, 3.0, 0.0, 0.0)
+        states = np.argmax(m.filter(X), axis=1)
+        expected = bw if info["baum_welch_used"] else sup
+        assert np.mean(states[truth >= 0] == truth[truth >= 0]) == pytest.approx(expected)
+        used.append(info["baum_welch_used"])
+    assert used == [False, True]
 
 
 def test_threshold_returns_rest_and_confusion(model):

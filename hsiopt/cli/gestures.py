@@ -159,6 +159,9 @@ def run_train(args: argparse.Namespace) -> int:
         "supervised_window_accuracy": info["init_window_accuracy"],
         "baum_welch_used": info["baum_welch_used"],
         "baum_welch_iterations": info["baum_welch_iterations"],
+        "baum_welch_rejected": info.get("baum_welch_rejected"),
+        "protocol_agreement_supervised": info.get("protocol_agreement_supervised"),
+        "protocol_agreement_baum_welch": info.get("protocol_agreement_baum_welch"),
         "warnings": info["warnings"],
     }
     text = (
@@ -169,6 +172,8 @@ def run_train(args: argparse.Namespace) -> int:
         f"{'used' if info['baum_welch_used'] else 'not used'} "
         f"({info['baum_welch_iterations']} iterations)"
     )
+    if "baum_welch_rejected" in info:
+        text += f": {info['baum_welch_rejected']}"
     for message in info["warnings"]:
         text += f"\nwarning: {message}"
     return emit(args, payload, text)

@@ -20,6 +20,13 @@ Calibration (:meth:`GestureHMM.fit_calibration`)
        pooled-std units) to gesture k's labelled mean, and refined states must still classify the
        labelled frames at least as well as the initialisation minus 5 points. Otherwise the
        supervised initialisation is kept and a warning recorded in ``training_["warnings"]``.
+    6. Keep the refinement only if it helps: forward-decode every calibration frame with both
+       models and compare with the protocol's gesture at each window centre (transition frames
+       included). If Baum-Welch agrees less, the supervised model is kept and
+       ``training_["baum_welch_rejected"]`` says so. On the synthetic armband, whose user follows
+       the cues, this rejects the refinement in most sessions (it fits the transition frames
+       into the states and costs ~1 point of live accuracy); with a user who lags the cues it
+       can help and is kept.
 
 Decoding
     :class:`GestureDecoder` runs the forward recursion in log space, one step per frame, with a
@@ -354,10 +361,13 @@ class GestureHMM:
         t, X = emg_features(emg, self.settings)
         labels = protocol_frame_labels(t, self.settings.window_s, order, gesture_seconds,
                                        start_s, self.guard_s)
+        centre = protocol_frame_labels(t - 0.5 * self.settings.window_s, 1e-9, order,
+                                       gesture_seconds, start_s, 0.0)
         first = int(np.searchsorted(t - self.settings.window_s, start_s - 1e-9))
-        return self.fit_frames(X[first:], labels[first:])
+        return self.fit_frames(X[first:], labels[first:], centre[first:])
 
-    def fit_frames(self, X: np.ndarray, labels: np.ndarray) -> GestureHMM:
+    def fit_frames(self, X: np.ndarray, labels: np.ndarray,
+                   frame_truth: np.ndarray | None = None) -> GestureHMM:
         """Train from feature frames with (partial) labels (-1 = unlabelled).
 
         Parameters
@@ -365,8 +375,13 @@ class GestureHMM:
         X : ndarray, shape (k, d)
             Consecutive feature frames (one sequence) for Baum-Welch.
         labels : ndarray, shape (k,), int
-            Gesture index per frame, -1 where unknown. Every gesture needs at least 3 labelled
-            frames.
+            Gesture index per clean frame, -1 where unknown. Every gesture needs at least 3
+            labelled frames. These initialise the Gaussians.
+        frame_truth : ndarray, shape (k,), int, optional
+            Best-guess gesture of *every* frame (the protocol's gesture at the window centre;
+            -1 unknown), used to accept or reject the Baum-Welch refinement: it is kept only if
+            forward decoding of the frames agrees with ``frame_truth`` at least as often as
+            with the supervised initialisation. Default: ``labels``.
         """
         X = np.asarray(X, dtype=float)
         labels = np.asarray(labels, dtype=int)
@@ -399,18 +414,28 @@ class GestureHMM:
         self._prepare()
         labelled = labels >= 0
         init_acc = accuracy(self.classify_windows(X[labelled]), labels[labelled])
+        if frame_truth is None:
+            frame_truth = labels
+        frame_truth = np.asarray(frame_truth, dtype=int)
+        if frame_truth.shape != labels.shape:
+            raise InputError("frame_truth must have one entry per frame")
         info = {"n_frames": int(X.shape[0]), "n_labelled": int(labelled.sum()),
                 "labelled_per_gesture": dict(zip(GESTURES, counts.tolist())),
                 "init_window_accuracy": init_acc, "baum_welch_iterations": 0,
                 "baum_welch_used": False, "warnings": []}
         if self.n_iter > 0:
-            self._baum_welch(X, labels, means, covars, floor, init_acc, info)
+            self._baum_welch(X, labels, frame_truth, means, covars, floor, init_acc, info)
         self.training_ = info
         for message in info["warnings"]:
             warnings.warn(message, stacklevel=2)
         return self
 
-    def _baum_welch(self, X, labels, means, covars, floor, init_acc, info):
+    def _decode_agreement(self, X: np.ndarray, truth: np.ndarray) -> float:
+        known = truth >= 0
+        states = np.argmax(self.filter(X), axis=1)
+        return accuracy(states[known], truth[known])
+
+    def _baum_welch(self, X, labels, frame_truth, means, covars, floor, init_acc, info):
         import logging
 
         from hmmlearn import hmm
@@ -453,6 +478,7 @@ class GestureHMM:
         dist = np.linalg.norm((new_means[:, None, :] - means[None, :, :]) / pooled, axis=2)
         nearest = np.argmin(dist, axis=1)
         old = (self.means_, self.covars_)
+        init_agreement = self._decode_agreement(X, frame_truth)
         self.means_, self.covars_ = new_means, new_covars
         self._prepare()
         labelled = labels >= 0
@@ -467,6 +493,17 @@ class GestureHMM:
             self._prepare()
             info["warnings"].append("Baum-Welch swapped or merged states (" + "; ".join(problems)
                                     + "); kept the supervised initialisation")
+            return
+        agreement = self._decode_agreement(X, frame_truth)
+        info["protocol_agreement_supervised"] = init_agreement
+        info["protocol_agreement_baum_welch"] = agreement
+        if agreement < init_agreement:
+            self.means_, self.covars_ = old
+            self._prepare()
+            info["baum_welch_rejected"] = (
+                f"decoding the calibration agrees with the protocol less after Baum-Welch "
+                f"({agreement:.3f}) than before ({init_agreement:.3f}); kept the supervised "
+                "initialisation")
             return
         info["baum_welch_used"] = True
         info["log_likelihood"] = float(model.monitor_.history[-1])
