@@ -14,7 +14,8 @@ Accuracy is over all feature frames against the majority true gesture in each wi
 
 Outputs in ``out_dir``: ``results.csv`` (every run), ``feature_sets.png`` + ``feature_sets.csv``,
 ``scenarios.png`` + ``scenarios.csv``, ``confusion.png`` + ``confusion.json``, ``baum_welch.csv``
-(Baum-Welch refinement vs the supervised initialisation alone), ``summary.json``.
+(Baum-Welch ``none`` / ``if_better``, the default: kept only if it decodes the calibration better /
+``always`` kept), ``summary.json``.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ FEATURE_SETS_QUICK = ("mean_std", "logvar")
 WINDOWS = ((1.0, 0.2), (0.5, 0.1))  # (window_s, shift_s): the paper's, and hsiopt's default
 COVARIANCES = ("diag", "full")
 SCENARIOS = ("same_sitting", "new_sitting", "new_sitting_rotated")
+BAUM_WELCH_MODES = ("if_better", "none", "always")
 
 
 def _run_seed(seed: int, feature_sets, live_seconds: float, scenarios) -> list[dict]:
@@ -58,14 +60,18 @@ def _run_seed(seed: int, feature_sets, live_seconds: float, scenarios) -> list[d
         _, emg, labels = synthesize_emg(schedule, seed=int(s[6]) + k, session=sessions[name])
         live[name] = (emg, labels)
     rows = []
-    runs = [(f, w, c, 10) for f in feature_sets for w in WINDOWS for c in COVARIANCES]
-    # supervised initialisation only (no Baum-Welch), for the default and the paper's decoder
-    runs += [("logvar", (0.5, 0.1), "full", 0), ("mean_std", (1.0, 0.2), "diag", 0)]
-    for features, (window_s, shift_s), covariance, n_iter in runs:
+    runs = [(f, w, c, "if_better") for f in feature_sets for w in WINDOWS for c in COVARIANCES]
+    # for the default and the paper's decoder: supervised initialisation only, and Baum-Welch
+    # kept even where it does not improve the calibration decoding
+    for mode in BAUM_WELCH_MODES[1:]:
+        runs += [("logvar", (0.5, 0.1), "full", mode), ("mean_std", (1.0, 0.2), "diag", mode)]
+    for features, (window_s, shift_s), covariance, mode in runs:
         if features not in feature_sets:
             continue
         model = GestureHMM(features=features, covariance_type=covariance,
-                           window_s=window_s, shift_s=shift_s, n_iter=n_iter)
+                           window_s=window_s, shift_s=shift_s,
+                           n_iter=0 if mode == "none" else 10,
+                           require_improvement=mode != "always")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             model.fit_calibration(calibration)
@@ -78,7 +84,7 @@ def _run_seed(seed: int, feature_sets, live_seconds: float, scenarios) -> list[d
             for decoder, states in decoded.items():
                 rows.append({
                     "seed": seed, "features": features, "covariance": covariance,
-                    "window_s": window_s, "shift_s": shift_s, "n_iter": n_iter,
+                    "window_s": window_s, "shift_s": shift_s, "baum_welch": mode,
                     "scenario": name, "decoder": decoder,
                     "accuracy": float(np.mean(states == truth)),
                     "accuracy_steady": float(np.mean(states[pure] == truth[pure])),
@@ -89,7 +95,7 @@ def _run_seed(seed: int, feature_sets, live_seconds: float, scenarios) -> list[d
 
 
 def _mean(rows, **where) -> float:
-    where.setdefault("n_iter", 10)
+    where.setdefault("baum_welch", "if_better")
     values = [r["accuracy"] for r in rows if all(r[k] == v for k, v in where.items())]
     return float(np.mean(values)) if values else float("nan")
 
@@ -127,7 +133,8 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
                          "covariance": covariance}
                 for decoder in ("hmm", "per_window"):
                     where = dict(window_s=window_s, features=features, covariance=covariance,
-                                 scenario="same_sitting", decoder=decoder, n_iter=10)
+                                 scenario="same_sitting", decoder=decoder,
+                                 baum_welch="if_better")
                     entry[f"{decoder}_accuracy"] = _mean(rows, **where)
                     steady = [r["accuracy_steady"] for r in rows
                               if all(r[k] == v for k, v in where.items())]
@@ -218,7 +225,8 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
     cfg = configs["hsiopt_default"]
     conf = np.zeros((5, 5), dtype=int)
     for r in rows:
-        if (r["scenario"] == "same_sitting" and r["decoder"] == "hmm" and r["n_iter"] == 10
+        if (r["scenario"] == "same_sitting" and r["decoder"] == "hmm"
+                and r["baum_welch"] == "if_better"
                 and all(r[k] == v for k, v in cfg.items())):
             conf += np.asarray(r["confusion"])
     if conf.sum() == 0:  # quick mode without the default's feature set cannot happen, but be safe
@@ -246,12 +254,12 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
     # ---- Baum-Welch refinement vs the supervised initialisation alone (numbers only)
     bw_rows = []
     for label in ("hsiopt_default", "paper"):
-        for n_iter in (0, 10):
+        for mode in BAUM_WELCH_MODES:
             for scenario in SCENARIOS:
-                bw_rows.append({"config": label, **configs[label], "n_iter": n_iter,
+                bw_rows.append({"config": label, **configs[label], "baum_welch": mode,
                                 "scenario": scenario,
                                 "hmm_accuracy": _mean(rows, scenario=scenario, decoder="hmm",
-                                                      n_iter=n_iter, **configs[label])})
+                                                      baum_welch=mode, **configs[label])})
     with (out / "baum_welch.csv").open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(bw_rows[0]))
         writer.writeheader()
@@ -273,13 +281,14 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
                                                 "hmm_accuracy_steady")},
         "scenarios_hmm_default": {s: _mean(rows, scenario=s, decoder="hmm",
                                            **configs["hsiopt_default"]) for s in SCENARIOS},
-        "baum_welch_vs_supervised_same_sitting": {
-            f"{r['config']}_n_iter_{r['n_iter']}": r["hmm_accuracy"] for r in bw_rows
+        "baum_welch_same_sitting": {
+            f"{r['config']}: {r['baum_welch']}": r["hmm_accuracy"] for r in bw_rows
             if r["scenario"] == "same_sitting"},
         "default_is_best": best["features"] == "logvar" and best["covariance"] == "full"
         and best["window_s"] == 0.5,
         "trainings": len(rows) // (2 * len(SCENARIOS)),
-        "baum_welch_fallbacks": sum(not r["baum_welch_used"] for r in rows if r["n_iter"] > 0)
+        "baum_welch_rejected": sum(not r["baum_welch_used"] for r in rows
+                                   if r["baum_welch"] == "if_better")
         // (2 * len(SCENARIOS)),
         "files": ["results.csv", "feature_sets.png", "feature_sets.csv", "scenarios.png",
                   "scenarios.csv", "confusion.png", "confusion.json", "baum_welch.csv",

@@ -15,7 +15,8 @@ def test_decoder_accuracy_study_quick(tmp_path):
     with (tmp_path / "results.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     # 2 feature sets x 2 windows x 2 covariances x 3 scenarios x 2 decoders, one seed
-    assert len(rows) == 48 + 2 * 6  # + supervised-only runs of the default and the paper's
+    # + the default and the paper's decoder without Baum-Welch and with it always kept
+    assert len(rows) == 48 + 2 * 2 * 6
     assert all(0.0 <= float(r["accuracy"]) <= 1.0 for r in rows)
     # the HMM with hsiopt's default decoder reaches the paper's 90 % in the same sitting
     assert summary["hsiopt_default"]["hmm_accuracy"] >= 0.9

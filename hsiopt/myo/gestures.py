@@ -236,6 +236,9 @@ class GestureHMM:
         ``shift_s / window_s`` = 0.2: consecutive windows share 80 % of their samples, so each
         frame brings only that fraction of new evidence; with 1 the transition prior is swamped).
         1 gives the textbook HMM (what hmmlearn computes).
+    require_improvement : bool
+        Step 6 of the calibration: keep Baum-Welch only if it decodes the calibration at least as
+        well as the supervised model (default). False keeps it whenever step 5 passes.
     """
 
     def __init__(
@@ -250,6 +253,7 @@ class GestureHMM:
         guard_s: float = 0.25,
         shrinkage: float = 0.2,
         emission_weight: float | None = None,
+        require_improvement: bool = True,
     ):
         self.settings = FeatureSettings(features=features, window_s=window_s, shift_s=shift_s,
                                         rate=rate)
@@ -266,6 +270,7 @@ class GestureHMM:
         if not (0.0 < emission_weight <= 1.0):
             raise InputError(f"emission_weight must be in (0, 1], got {emission_weight!r}")
         self.emission_weight = float(emission_weight)
+        self.require_improvement = bool(require_improvement)
         self.covariance_type = covariance_type
         self.self_transition = float(self_transition)
         self.n_iter = int(n_iter)
@@ -497,7 +502,7 @@ class GestureHMM:
         agreement = self._decode_agreement(X, frame_truth)
         info["protocol_agreement_supervised"] = init_agreement
         info["protocol_agreement_baum_welch"] = agreement
-        if agreement < init_agreement:
+        if self.require_improvement and agreement < init_agreement:
             self.means_, self.covars_ = old
             self._prepare()
             info["baum_welch_rejected"] = (
@@ -559,6 +564,7 @@ class GestureHMM:
             "guard_s": self.guard_s,
             "shrinkage": self.shrinkage,
             "emission_weight": self.emission_weight,
+            "require_improvement": self.require_improvement,
             "startprob": self.startprob_.tolist(),
             "transmat": self.transmat_.tolist(),
             "means": self.means_.tolist(),
@@ -591,7 +597,8 @@ class GestureHMM:
                         rate=fs["rate"], covariance_type=data["covariance_type"],
                         self_transition=data["self_transition"], n_iter=data.get("n_iter", 10),
                         guard_s=data.get("guard_s", 0.25), shrinkage=data.get("shrinkage", 0.2),
-                        emission_weight=data.get("emission_weight"))
+                        emission_weight=data.get("emission_weight"),
+                        require_improvement=data.get("require_improvement", True))
             means = np.asarray(data["means"], dtype=float)
             covars = np.asarray(data["covars"], dtype=float)
             transmat = np.asarray(data["transmat"], dtype=float)
