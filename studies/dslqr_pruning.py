@@ -66,7 +66,7 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
         additive = [0.0, 0.05, 0.5]
         relative = [0.05]
     else:
-        n_instances, horizon = 4, 8
+        n_instances, horizon = 5, 6
         additive = [0.0, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0]
         relative = [0.003, 0.01, 0.03, 0.1, 0.3]
     runs = [("additive", e) for e in additive] + [("relative", e) for e in relative]
