@@ -318,3 +318,25 @@ def test_gains_reproduce_the_controls(method):
     assert sol.gains.shape == (4, 2, 3)
     u = -np.einsum("lpn,ln->lp", sol.gains, sol.states[:-1])
     np.testing.assert_allclose(u, sol.controls, atol=1e-12)
+
+
+def test_time_varying_dynamics_and_input_weights():
+    from hsiopt.dslqr.qp import fixed_sequence_qp
+
+    rng = np.random.default_rng(21)
+    N, n, p = 4, 2, 1
+    modes = []
+    for _ in range(2):
+        A = rng.standard_normal((N, n, n))
+        B = rng.standard_normal((N, n, p))
+        G = rng.standard_normal((n, n))
+        R = rng.uniform(0.5, 2.0, size=(N, p, p))
+        modes.append(Mode(A, B, G @ G.T, R))
+    problem = SwitchedLQRProblem(modes, np.eye(n), N, rng.standard_normal(n))
+    assert problem.time_varying
+    reference, best = dense_optimum(problem)
+    for method in ("brute", "exact", "pruned", "miqp"):
+        sol = solve(problem, method)
+        assert sol.value == pytest.approx(reference, rel=1e-7), method
+    value, _, _ = fixed_sequence_qp(problem, best)
+    assert value == pytest.approx(reference, rel=1e-6)
