@@ -135,6 +135,9 @@ def test_tempered_forward_equals_sum_over_all_paths(model, session):
         totals[path[-1]] = np.logaddexp(totals[path[-1]], score)
     expected = np.exp(totals - np.logaddexp.reduce(totals))
     np.testing.assert_allclose(model.filter(X)[-1], expected, rtol=1e-9, atol=1e-12)
+    decoder = GestureDecoder(model)
+    online = [decoder.step(x) for x in X]
+    np.testing.assert_allclose(online, model.filter(X), rtol=1e-12, atol=1e-15)
 
 
 def test_heldout_accuracy_hmm_at_least_90_percent(model, diag_model, session):

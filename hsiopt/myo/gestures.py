@@ -523,9 +523,22 @@ class GestureHMM:
         return np.argmax(self.log_emission(np.atleast_2d(X)), axis=1)
 
     def filter(self, X: np.ndarray) -> np.ndarray:
-        """Filtering posteriors p(state_t | x_1..x_t) of a frame sequence, shape (k, 5)."""
-        decoder = GestureDecoder(self)
-        return np.array([decoder.step(x) for x in np.atleast_2d(X)])
+        """Filtering posteriors p(state_t | x_1..x_t) of a frame sequence, shape (k, 5).
+
+        The same recursion as :meth:`GestureDecoder.step`, with the emissions of all frames
+        computed at once.
+        """
+        log_b = self.emission_weight * self.log_emission(np.atleast_2d(X))
+        out = np.empty_like(log_b)
+        log_alpha = self._log_startprob + log_b[0]
+        out[0] = log_alpha - _logsumexp5(log_alpha)
+        log_a = self._log_transmat
+        for k in range(1, log_b.shape[0]):
+            pred = out[k - 1][:, None] + log_a
+            top = pred.max(axis=0)
+            log_alpha = top + np.log(np.exp(pred - top).sum(axis=0)) + log_b[k]
+            out[k] = log_alpha - _logsumexp5(log_alpha)
+        return np.exp(out)
 
     def decode(self, emg: np.ndarray, threshold: float | None = None) -> DecodeResult:
         """Decode an EMG recording frame by frame (forward recursion)."""
