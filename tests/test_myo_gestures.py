@@ -235,6 +235,26 @@ def test_baum_welch_kept_only_if_decoding_agrees_better_with_the_protocol():
     assert used == [False, True]
 
 
+@pytest.mark.parametrize("lead", [0.0, 1.3, 4.0, -1.0])
+def test_auto_start_finds_the_protocol(lead):
+    """A lead-in of rest before the first cue (or a recording that began 1 s after it)."""
+    session = random_session(0)
+    schedule = ([("rest", lead)] if lead > 0 else []) + calibration_schedule()
+    _, emg, _ = synthesize_emg(schedule, seed=5, session=session)
+    if lead < 0:
+        emg = emg[int(-lead * 200):]
+    model = GestureHMM()
+    estimate = model.estimate_start(emg)
+    assert abs(estimate - lead) <= 0.15
+    model.fit_calibration(emg, start_s="auto")
+    assert model.training_["start_s"] == estimate
+    _, live, labels = synthesize_emg(random_schedule(60.0, 7), seed=9, session=session)
+    truth, _ = window_labels(labels, model.settings)
+    assert accuracy(model.decode(live).states, truth) >= 0.9
+    with pytest.raises(InputError, match="auto"):
+        model.fit_calibration(emg, start_s="soon")
+
+
 def test_threshold_returns_rest_and_confusion(model):
     decoder = GestureDecoder(model, threshold=0.99)
     assert decoder.decide(np.array([0.5, 0.3, 0.1, 0.05, 0.05])) == GESTURES.index("rest")

@@ -12,7 +12,10 @@ from hsiopt.myo.samples import GESTURES
 
 
 def run(capsys, *argv):
-    status = main(list(argv))
+    try:
+        status = main(list(argv))
+    except SystemExit as exc:  # argparse usage errors
+        status = exc.code
     out, err = capsys.readouterr()
     return status, out, err
 
@@ -138,3 +141,16 @@ def test_subprocess_error_and_help():
     result = subprocess.run([sys.executable, "-m", "hsiopt", "gestures", "--help"],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0 and "train" in result.stdout and "decode" in result.stdout
+
+
+def test_train_auto_start(files, capsys, tmp_path):
+    # drop the first 1.3 s: the protocol's first cue is then 1.3 s before the first sample
+    lines = files["calib"].read_text().splitlines()
+    cut = tmp_path / "cut.csv"
+    cut.write_text("\n".join([lines[0], *lines[1 + 260:]]) + "\n")
+    status, out, _ = run(capsys, "gestures", "train", str(cut), "-o", str(tmp_path / "m.json"),
+                         "--start", "auto", "--json")
+    assert status == 0
+    assert json.loads(out)["start_s"] == pytest.approx(-1.3, abs=0.15)
+    one_line_error(capsys, "gestures", "train", str(cut), "-o", str(tmp_path / "m.json"),
+                   "--start", "soon", match="not a number")

@@ -9,12 +9,19 @@ from hsiopt.cli._common import (
     CliParser,
     add_json_flag,
     emit,
-    nonnegative_float,
+    finite_float,
     nonnegative_int,
     positive_float,
 )
 
 GESTURE_NAMES = ("fist", "spread", "wave_up", "wave_down", "rest")  # = hsiopt.myo.samples.GESTURES
+
+
+def _start_value(text: str):
+    """argparse type: 'auto' or a finite number of seconds."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    return finite_float(text)
 
 
 def register(subparsers) -> None:
@@ -51,8 +58,10 @@ def register(subparsers) -> None:
     train.add_argument("--order", default=",".join(GESTURE_NAMES),
                        help="comma-separated gesture order of the recording "
                             "(default fist,spread,wave_up,wave_down,rest)")
-    train.add_argument("--start", type=nonnegative_float, default=0.0,
-                       help="time of the first gesture cue, s after the first sample (0)")
+    train.add_argument("--start", type=_start_value, default=0.0,
+                       help="time of the first gesture cue, s after the first sample (0; "
+                            "negative if the recording began later), or 'auto' to estimate it "
+                            "from the EMG (lead-in and reaction time)")
     train.add_argument("--features", default="logvar",
                        help="feature set: logvar (default), mean_std (the paper's), mav, rms, wl, "
                             "mav_wl, logvar_wl or a '+'-list of mean,std,var,mav,rms,wl,logvar")
@@ -154,6 +163,7 @@ def run_train(args: argparse.Namespace) -> int:
         "features": model.settings.features,
         "covariance_type": model.covariance_type,
         "duration_s": recording.duration,
+        "start_s": info["start_s"],
         "frames": info["n_frames"],
         "labelled_frames": info["labelled_per_gesture"],
         "supervised_window_accuracy": info["init_window_accuracy"],
@@ -166,7 +176,7 @@ def run_train(args: argparse.Namespace) -> int:
     }
     text = (
         f"trained {args.output}: {model.settings.features} features, {model.covariance_type} "
-        f"covariance, {info['n_frames']} frames "
+        f"covariance, protocol start {info['start_s']:.2f} s, {info['n_frames']} frames "
         f"({', '.join(f'{k} {v}' for k, v in info['labelled_per_gesture'].items())} labelled)\n"
         f"labelled-frame accuracy {info['init_window_accuracy']:.3f}; Baum-Welch "
         f"{'used' if info['baum_welch_used'] else 'not used'} "

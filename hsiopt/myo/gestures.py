@@ -344,7 +344,7 @@ class GestureHMM:
         emg: np.ndarray,
         order: Sequence[str] | str = GESTURES,
         gesture_seconds: float = 3.0,
-        start_s: float = 0.0,
+        start_s: float | str = 0.0,
     ) -> GestureHMM:
         """Train from a calibration recording made with the paper's protocol.
 
@@ -356,20 +356,90 @@ class GestureHMM:
             The order in which the recording presents the gestures (cycling).
         gesture_seconds : float
             Seconds per gesture (paper: 3).
-        start_s : float
-            When the first gesture starts, s after the first sample.
+        start_s : float or "auto"
+            When the first gesture starts, s after the first sample (negative: before the
+            recording began). ``"auto"``: estimated with :meth:`estimate_start`.
 
         Returns
         -------
         self
         """
         t, X = emg_features(emg, self.settings)
+        if isinstance(start_s, str):
+            if start_s != "auto":
+                raise InputError(f"start must be a number of seconds or 'auto', got {start_s!r}")
+            start_s = self.estimate_start(emg, order, gesture_seconds)
+        elif not np.isfinite(start_s):
+            raise InputError(f"start must be finite, got {start_s!r}")
         labels = protocol_frame_labels(t, self.settings.window_s, order, gesture_seconds,
                                        start_s, self.guard_s)
         centre = protocol_frame_labels(t - 0.5 * self.settings.window_s, 1e-9, order,
                                        gesture_seconds, start_s, 0.0)
         first = int(np.searchsorted(t - self.settings.window_s, start_s - 1e-9))
-        return self.fit_frames(X[first:], labels[first:], centre[first:])
+        self.fit_frames(X[first:], labels[first:], centre[first:])
+        self.training_["start_s"] = float(start_s)
+        return self
+
+    def estimate_start(self, emg: np.ndarray, order: Sequence[str] | str = GESTURES,
+                       gesture_seconds: float = 3.0) -> float:
+        """Estimate when the calibration protocol starts (lead-in and reaction time), s.
+
+        1. Phase: try every start in ``[0, gesture_seconds)`` on the frame grid and keep the one
+           whose protocol segments are purest: the smallest mean log-variance of the EMG power
+           per channel within each labelled gesture (windows must lie wholly inside a segment).
+        2. Cycle: the phase fixes the segment boundaries but not which segment is which gesture.
+           Among the starts ``phase + j * gesture_seconds`` (from one period before the
+           recording to one cycle after its first sample) keep the one whose ``rest`` segments
+           have the lowest EMG power, as rest is the quietest gesture.
+
+        Parameters
+        ----------
+        emg : ndarray, shape (n, 8)
+            The calibration EMG from its first sample.
+        order, gesture_seconds
+            The protocol (see :meth:`fit_calibration`).
+
+        Returns
+        -------
+        start_s : float
+            May be negative (the recording began after the first cue).
+        """
+        if not gesture_seconds > 0:
+            raise InputError("gesture_seconds must be > 0")
+        codes = parse_gesture_order(order)
+        power_settings = FeatureSettings(features="logvar", window_s=self.settings.window_s,
+                                         shift_s=self.settings.shift_s, rate=self.settings.rate)
+        t, P = emg_features(emg, power_settings)
+        window = power_settings.window_s
+
+        def segment_labels(start):
+            return protocol_frame_labels(t, window, [GESTURES[c] for c in codes],
+                                         gesture_seconds, start, 0.0)
+
+        best_phase, best_score = None, np.inf
+        for phase in np.arange(0.0, gesture_seconds - 1e-9, power_settings.shift_s):
+            labels = segment_labels(float(phase))
+            counts = np.bincount(labels[labels >= 0], minlength=N_STATES)
+            if counts.min() < 3:
+                continue
+            score = sum(counts[k] * P[labels == k].var(axis=0).sum()
+                        for k in range(N_STATES)) / counts.sum()
+            if score < best_score - 1e-12:
+                best_phase, best_score = float(phase), score
+        if best_phase is None:
+            raise InputError("calibration too short to estimate its start: no start gives every "
+                             "gesture 3 clean frames")
+        rest = GESTURES.index("rest")
+        best, quietest = best_phase, np.inf
+        for j in range(-1, len(codes)):
+            start = best_phase + j * gesture_seconds
+            labels = segment_labels(start)
+            if (labels == rest).sum() < 3:
+                continue
+            loudness = P[labels == rest].mean()
+            if loudness < quietest:
+                best, quietest = start, loudness
+        return float(best)
 
     def fit_frames(self, X: np.ndarray, labels: np.ndarray,
                    frame_truth: np.ndarray | None = None) -> GestureHMM:
