@@ -388,9 +388,11 @@ class GestureHMM:
            whose protocol segments are purest: the smallest mean log-variance of the EMG power
            per channel within each labelled gesture (windows must lie wholly inside a segment).
         2. Cycle: the phase fixes the segment boundaries but not which segment is which gesture.
-           Among the starts ``phase + j * gesture_seconds`` (from one period before the
-           recording to one cycle after its first sample) keep the one whose ``rest`` segments
-           have the lowest EMG power, as rest is the quietest gesture.
+           Among the starts ``phase + j * gesture_seconds``, ``j = -1 .. len(order) - 2`` (one
+           cycle of distinct labellings), keep the one whose ``rest`` segments have the lowest
+           EMG power, as rest is the quietest gesture. So the lead-in before the first cue must
+           be shorter than ``(len(order) - 1) * gesture_seconds`` (12 s with the defaults), and
+           the recording may begin at most one gesture period after the first cue.
 
         Parameters
         ----------
@@ -431,7 +433,7 @@ class GestureHMM:
                              "gesture 3 clean frames")
         rest = GESTURES.index("rest")
         best, quietest = best_phase, np.inf
-        for j in range(-1, len(codes)):
+        for j in range(-1, len(codes) - 1):  # one cycle of distinct label assignments
             start = best_phase + j * gesture_seconds
             labels = segment_labels(start)
             if (labels == rest).sum() < 3:
