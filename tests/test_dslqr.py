@@ -4,6 +4,7 @@ inequalities that must hold between the methods' outputs."""
 import itertools
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +20,8 @@ from hsiopt.dslqr.problem import (
 from hsiopt.dslqr.riccati import sequence_riccati
 from hsiopt.dslqr.solve import riccati_sets, solve
 from hsiopt.errors import ProblemError
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def dense_sequence_value(problem, modes):
@@ -340,3 +343,25 @@ def test_time_varying_dynamics_and_input_weights():
         assert sol.value == pytest.approx(reference, rel=1e-7), method
     value, _, _ = fixed_sequence_qp(problem, best)
     assert value == pytest.approx(reference, rel=1e-6)
+
+
+def test_prefix_lower_bound_tightens_and_stays_valid():
+    from hsiopt.dslqr.certificates import (
+        bellman_lower_bound,
+        certified_lower_bound,
+        prefix_lower_bound,
+    )
+    from hsiopt.dslqr.problem import load_problem
+
+    problem = load_problem(EXAMPLES / "dslqr_3x3.json")
+    exact = solve(problem, "exact")
+    v_star = exact.value
+    assert prefix_lower_bound(problem, problem.horizon) == pytest.approx(v_star, rel=1e-12)
+    for k in (1, 3, 5):
+        assert prefix_lower_bound(problem, k, exact.states[k]) <= v_star * (1 + 1e-7)
+    plain = bellman_lower_bound(problem)
+    best = certified_lower_bound(problem, exact.states)
+    assert best["prefix_steps"] == 6  # 3^6 = 729 <= 2000 < 3^7
+    assert best["lower_bound"] == max(plain, best["prefix_bound"])
+    assert plain < 0.9 * v_star  # the single-quadratic bound is loose here ...
+    assert 0.98 * v_star < best["lower_bound"] <= v_star * (1 + 1e-7)  # ... the prefix one is not

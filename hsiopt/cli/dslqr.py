@@ -27,7 +27,8 @@ def register(subparsers) -> None:
     parser.add_argument("--relative", action="store_true",
                         help="relative rule (1+eps)P instead of the additive P+eps*I (pruned)")
     parser.add_argument("--certify", action="store_true",
-                        help="also compute the Bellman-inequality SDP lower bound")
+                        help="also compute a certified lower bound on V* (Bellman-inequality "
+                        "SDP, tightened by enumerating the first modes)")
     add_json_flag(parser)
     parser.set_defaults(handler=run, command_path="dslqr")
 
@@ -60,7 +61,12 @@ def run(args) -> int:
         lines.append(f"policy cost J^pi: {_fmt(sol.policy_cost)}")
         lines.append(f"W_N: {_fmt(sol.w_n)}")
     if sol.lower_bound is not None:
-        lines.append(f"lower bound (Bellman SDP): {_fmt(sol.lower_bound)}")
+        info = sol.info
+        lines.append(
+            f"lower bound: {_fmt(sol.lower_bound)} (Bellman SDP {_fmt(info.get('lower_bound_sdp'))}"
+            f", prefix of {info.get('lower_bound_prefix_steps')} steps "
+            f"{_fmt(info.get('lower_bound_prefix'))})"
+        )
     if sol.method == "pruned" and sol.lower_bound is not None:
         lines.append(
             f"certificate: LB {_fmt(sol.lower_bound)} <= V* <= J^pi {_fmt(sol.policy_cost)} "

@@ -57,7 +57,9 @@ class SwitchedLQRSolution:
         ``|H_k|`` for ``k = 0..N`` steps to go (``set_sizes[0] = 1``), after deduplication (and
         pruning); None for brute and miqp.
     lower_bound : float or None
-        Bellman-inequality SDP bound (``certify=True``).
+        Certified lower bound on ``V*`` (``certify=True``): the better of the Bellman-inequality
+        SDP bound and the prefix bound (first ``k`` modes enumerated over an SDP tail; see
+        :func:`hsiopt.dslqr.certificates.certified_lower_bound`).
     policy_cost : float or None
         True cost ``J^pi`` of the returned trajectory (exact and pruned; for exact it equals
         ``value``).
@@ -299,7 +301,8 @@ def solve(
     relative : bool
         ``pruned`` with the multiplicative rule ``(1 + eps) P_hat >= conv(others)``.
     certify : bool
-        Also compute the Bellman-inequality SDP lower bound (any method).
+        Also compute a certified lower bound on ``V*`` (any method): Bellman-inequality SDP and
+        its prefix-enumeration tightening.
     max_sequences, max_set_size : int
         Limits of ``brute`` (sequences) and ``exact``/``pruned`` (matrices in one set; default
         ``min(2e6, 2e7 / n^2)``).
@@ -363,10 +366,14 @@ def solve(
     if gains is None:
         gains = _sequence_gains(problem, modes)
     if certify:
-        from hsiopt.dslqr.certificates import bellman_lower_bound
+        from hsiopt.dslqr.certificates import certified_lower_bound
 
         t_cert = time.perf_counter()
-        lower_bound = bellman_lower_bound(problem)
+        bound = certified_lower_bound(problem, states=states)
+        lower_bound = bound["lower_bound"]
+        info["lower_bound_sdp"] = bound["sdp_bound"]
+        info["lower_bound_prefix"] = bound["prefix_bound"]
+        info["lower_bound_prefix_steps"] = bound["prefix_steps"]
         info["certificate_seconds"] = time.perf_counter() - t_cert
     seconds = time.perf_counter() - start
     return SwitchedLQRSolution(
