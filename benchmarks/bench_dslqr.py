@@ -85,7 +85,7 @@ def main(repeats: int = 5, skip_miqp: bool = False) -> dict:
     t_pruned = time.perf_counter() - start
     ok_pruned = t_pruned < TARGET_PRUNED_SECONDS
     cert = pruned.info.get("certificate_seconds", 0.0)
-    print(f"pruned eps = 0.05, N = 20: {t_pruned:.2f} s (of which lower-bound SDP {cert:.2f} s; "
+    print(f"pruned eps = 0.05, N = 20: {t_pruned:.2f} s (of which the certified lower bound {cert:.2f} s; "
           f"x{t_pruned / t_brute:.1f} of brute at N = 8); target < {TARGET_PRUNED_SECONDS:.0f} s:"
           f" {'met' if ok_pruned else 'NOT met'}")
     print(f"  set sizes |H_k|, k = 0..20: {' '.join(map(str, pruned.set_sizes))} "

@@ -8,7 +8,8 @@ spectral radius 1.2, ``Q_f = I``; :func:`hsiopt.dslqr.problem.random_problem`) t
   eps = 0 being the redundancy-free set with the same value function,
 
 and for every run the relaxed value ``V^eps``, the pruned policy's true cost ``J^pi``, the
-optimum ``V*`` (exact method) and the Bellman-SDP lower bound.
+optimum ``V*`` (exact method) and the certified lower bound (Bellman SDP and its prefix
+tightening; with N <= 6 and 3 modes the prefix covers the whole horizon, so it equals ``V*``).
 
 Files written into ``out_dir``:
 
@@ -55,7 +56,7 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
     import matplotlib.pyplot as plt
     from matplotlib.ticker import NullFormatter
 
-    from hsiopt.dslqr.certificates import bellman_lower_bound
+    from hsiopt.dslqr.certificates import certified_lower_bound
     from hsiopt.dslqr.problem import random_problem
     from hsiopt.dslqr.solve import solve
 
@@ -81,9 +82,12 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
         problem = random_problem(n_states=3, n_modes=3, horizon=horizon, seed=seed + j)
         exact = solve(problem, "exact")
         v_star = exact.value
-        lb = bellman_lower_bound(problem)
+        bound = certified_lower_bound(problem, exact.states)
+        lb = bound["lower_bound"]
         exact_sizes[j] = exact.set_sizes
         per_instance.append({"seed": seed + j, "v_star": v_star, "lower_bound": lb,
+                             "lower_bound_sdp": bound["sdp_bound"],
+                             "lower_bound_prefix_steps": bound["prefix_steps"],
                              "exact_modes": exact.modes.tolist(),
                              "exact_seconds": exact.seconds})
         for run in runs:
@@ -182,6 +186,7 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
                                   for r, e in runs},
         "mean_seconds": {f"{r}_eps_{e:g}": float(seconds[(r, e)].mean()) for r, e in runs},
         "lb_fraction_of_v_star": [p["lower_bound"] / p["v_star"] for p in per_instance],
+        "sdp_lb_fraction_of_v_star": [p["lower_bound_sdp"] / p["v_star"] for p in per_instance],
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
