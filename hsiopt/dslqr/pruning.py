@@ -81,6 +81,11 @@ class MarginSDP:
         self.witnesses = np.empty((0, n))
         self.max_witnesses = 512
 
+    @property
+    def compiled_sizes(self) -> list[int]:
+        """Set-size buckets compiled so far."""
+        return sorted(self._problems)
+
     def _problem(self, size: int):
         if size not in self._problems:
             import cvxpy as cp

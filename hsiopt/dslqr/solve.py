@@ -186,7 +186,7 @@ def riccati_sets(problem: SwitchedLQRProblem, eps: float | None = None, relative
         kept_index[step] = keep
         kept[step] = cand[keep]
     if sdp is not None:
-        stats["sdp_compiled_sizes"] = sorted(sdp._problems)
+        stats["sdp_compiled_sizes"] = sdp.compiled_sizes
     return SwitchedRiccatiSets(kept, candidates, modes, parents, kept_index, stats)
 
 
