@@ -24,6 +24,10 @@ _EXPORTS = {
     "sequence_riccati": "hsiopt.dslqr.riccati",
     "fixed_sequence_qp": "hsiopt.dslqr.qp",
     "bellman_lower_bound": "hsiopt.dslqr.certificates",
+    "certified_lower_bound": "hsiopt.dslqr.certificates",
+    "prefix_lower_bound": "hsiopt.dslqr.certificates",
+    "riccati_sets": "hsiopt.dslqr.solve",
+    "solve_miqp": "hsiopt.dslqr.miqp",
 }
 
 __all__ = sorted([*_EXPORTS, "solve"])
