@@ -365,3 +365,14 @@ def test_prefix_lower_bound_tightens_and_stays_valid():
     assert best["lower_bound"] == max(plain, best["prefix_bound"])
     assert plain < 0.9 * v_star  # the single-quadratic bound is loose here ...
     assert 0.98 * v_star < best["lower_bound"] <= v_star * (1 + 1e-7)  # ... the prefix one is not
+
+
+def test_package_solve_is_callable_after_submodule_import():
+    code = (
+        "import hsiopt.dslqr.solve, hsiopt.dslqr as d; from hsiopt.dslqr.problem import "
+        "random_problem; p = random_problem(2, 2, 3, seed=0); from hsiopt.dslqr import solve; "
+        "print(round(d.solve(p).value, 9) == round(solve(p, 'brute').value, 9))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "True"

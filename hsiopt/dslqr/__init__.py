@@ -11,7 +11,9 @@ Modules (nothing is imported until used)::
     hsiopt.dslqr.miqp          lifted convex MIQP with bonmin
 
 The names below are re-exported lazily: ``from hsiopt.dslqr import solve`` works and imports
-only what it needs.
+only what it needs. (Once the submodule ``hsiopt.dslqr.solve`` is imported, Python binds that
+name to the module; the module is callable and forwards to the function, so
+``hsiopt.dslqr.solve(problem)`` works in both cases.)
 """
 
 _EXPORTS = {

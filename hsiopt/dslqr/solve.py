@@ -10,7 +10,9 @@ step ``l``. With ``k = N - l`` steps to go, ``H_k = S_{N-k}``, and the value fun
 
 from __future__ import annotations
 
+import sys
 import time
+import types
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -382,3 +384,18 @@ def solve(
         set_sizes=set_sizes, lower_bound=lower_bound, policy_cost=policy_cost, w_n=w_n,
         seconds=seconds, info=info, gains=gains,
     )
+
+
+class _CallableModule(types.ModuleType):
+    """This module, callable as :func:`solve`.
+
+    ``hsiopt.dslqr.solve`` names both this submodule and the function. Once the submodule is
+    imported, Python binds the package attribute to the module, so the module forwards calls to
+    the function: ``hsiopt.dslqr.solve(problem)`` works either way.
+    """
+
+    def __call__(self, *args, **kwargs):
+        return solve(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
