@@ -17,3 +17,13 @@ def run_module_main(main, name: str) -> None:
     Path(args.out).mkdir(parents=True, exist_ok=True)
     summary = main(args.out, seed=args.seed, quick=args.quick)
     print(json.dumps(summary, indent=2, default=str))
+
+
+def write_csv(path, header, rows) -> None:
+    """Write ``rows`` under a ``header`` row to the CSV file ``path`` (the numbers behind a figure)."""
+    import csv
+
+    with Path(path).open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        writer.writerows(rows)

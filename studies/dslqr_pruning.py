@@ -21,21 +21,16 @@ Files written into ``out_dir``:
 
 from __future__ import annotations
 
-import csv
 import json
 import time
 from pathlib import Path
 
 import numpy as np
 
+from studies._runner import write_csv
+
 FORMAT_VERSION = 1
 
-
-def _write_csv(path: Path, header: list[str], rows: list[list]) -> None:
-    with path.open("w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(header)
-        writer.writerows(rows)
 
 
 def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
@@ -106,8 +101,8 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
         row += [float(run_sizes[run][:, k].mean()) for run in runs]
         sizes_rows.append(row)
     size_header = ["k", "exact"] + [f"{rule}_eps_{eps:g}" for rule, eps in runs]
-    _write_csv(out / "set_sizes.csv", size_header, sizes_rows)
-    _write_csv(out / "suboptimality.csv",
+    write_csv(out / "set_sizes.csv", size_header, sizes_rows)
+    write_csv(out / "suboptimality.csv",
                ["seed", "rule", "eps", "v_star", "lower_bound", "v_eps", "policy_cost", "w_n",
                 "rel_subopt_value", "rel_subopt_policy", "final_set_size", "seconds"], sub_rows)
 

@@ -20,11 +20,12 @@ Files written into ``out_dir``:
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
 import numpy as np
+
+from studies._runner import write_csv
 
 FORMAT_VERSION = 1
 N_AGENTS = 500
@@ -56,12 +57,6 @@ def random_star_polygon(seed: int, n_vertices: int = 9, radius: float = 5.0) -> 
     radii = radius * rng.uniform(0.35, 1.0, n_vertices)
     return np.column_stack([radii * np.cos(angles), radii * np.sin(angles)]) + radius
 
-
-def _write_rows(path: Path, header: list[str], rows: list[list]) -> None:
-    with path.open("w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(header)
-        writer.writerows(rows)
 
 
 def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
@@ -142,7 +137,7 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
     fig.tight_layout()
     fig.savefig(out / "fill_spacing.png", dpi=110)
     plt.close(fig)
-    _write_rows(out / "fill_spacing.csv",
+    write_csv(out / "fill_spacing.csv",
                 ["shape", "agents", "spacing", "spacing_over_h0", "grid_count", "dropped"], rows)
 
     summary = {

@@ -24,21 +24,16 @@ Files written into ``out_dir``:
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
 import numpy as np
 
+from studies._runner import write_csv
+
 PENTAGON = np.array([[0.0, 0.0], [4.0, -1.0], [6.0, 2.0], [3.0, 5.0], [-0.5, 3.0]])
 RECTANGLE = np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 6.0], [0.0, 6.0]])
 
-
-def _write_csv(path: Path, header, rows) -> None:
-    with path.open("w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(header)
-        writer.writerows(rows)
 
 
 def _fmt(value):
@@ -218,7 +213,7 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
                     + [_fmt(c) for c in joint.mode_costs[l]] + [joint.steps[l].mode])
     header = (["l", "seq_scale"] + [f"seq_J_nu{nu:g}" for nu in radii] + ["seq_mode", "joint_scale"]
               + [f"joint_J_nu{nu:g}" for nu in radii] + ["joint_mode"])
-    _write_csv(out / "switching_cost.csv", header, rows)
+    write_csv(out / "switching_cost.csv", header, rows)
 
     # errors over the whole execution
     fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
@@ -236,7 +231,7 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
     plt.close(fig)
     mode_at = np.append(result.mode, result.mode[-1])
     goal_at = np.append(result.goal, result.goal[-1])
-    _write_csv(out / "errors.csv", ["t", "goal", "mode", "formation_error", "centroid_error"],
+    write_csv(out / "errors.csv", ["t", "goal", "mode", "formation_error", "centroid_error"],
                [[int(t), int(g), int(m), float(f), float(c)] for t, g, m, f, c in
                 zip(result.time, goal_at, mode_at, result.formation_error, result.centroid_error)])
 
@@ -256,7 +251,7 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
               " ".join(str(m + 1) for m in seq.modes)],
              ["joint", joint.hid_cost, joint.operating_cost, joint.cost,
               " ".join(str(m + 1) for m in joint.modes)]]
-    _write_csv(out / "planner_comparison.csv",
+    write_csv(out / "planner_comparison.csv",
                ["planner", "J_HID", "operating_cost", "total_cost", "modes_1based"], table)
 
     summary["paper_case"] = {

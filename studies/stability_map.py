@@ -23,11 +23,12 @@ Files written into ``out_dir``:
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
 import numpy as np
+
+from studies._runner import write_csv
 
 TRIANGLE = np.array([[0.0, 0.0], [10.0, 0.0], [5.0, 8.0]])
 N_AGENTS = 50
@@ -36,12 +37,6 @@ PAPER_ALPHA = 0.15
 PAPER_KP = 0.03
 PAPER_RADII = (10.0, 40.0, 150.0)
 
-
-def _write_csv(path: Path, header: list[str], rows: list[list]) -> None:
-    with path.open("w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(header)
-        writer.writerows(rows)
 
 
 def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
@@ -103,7 +98,7 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
                          rho_paper, scan.is_interval])
     header = ["alpha", "radius", "edges", "lambda2_normalized", "lambda2_metropolis", "delta1",
               "delta2", "theorem_bound", "kp_max_exact", "rho_at_kp_0.03", "stable_set_is_interval"]
-    _write_csv(out / "bound_vs_exact.csv", header, rows)
+    write_csv(out / "bound_vs_exact.csv", header, rows)
     table = np.array([r[:10] for r in rows], dtype=float)
 
     # rho(k_p) at the paper's radii, alpha = 0.15
@@ -113,7 +108,7 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
         rho = spectral_radius_curve(graph, PAPER_ALPHA, kp_curve)
         curves[radius] = rho
         curve_rows += [[radius, float(k), float(r)] for k, r in zip(kp_curve, rho)]
-    _write_csv(out / "spectral_radius_vs_kp.csv", ["radius", "kp", "spectral_radius"],
+    write_csv(out / "spectral_radius_vs_kp.csv", ["radius", "kp", "spectral_radius"],
                curve_rows)
 
     # ------------------------------------------------------------------ figure 1
@@ -188,7 +183,7 @@ def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
         steps_axis = np.arange(n_steps + 1)
         ax1.semilogy(steps_axis, np.maximum(ef, 1e-16), color=colors[k], label=f"$k_p$ = {kp}")
         ax2.semilogy(steps_axis, np.maximum(ec, 1e-16), color=colors[k], label=f"$k_p$ = {kp}")
-    _write_csv(out / "error_traces.csv", ["kp", "step", "formation_error", "centroid_error"],
+    write_csv(out / "error_traces.csv", ["kp", "step", "formation_error", "centroid_error"],
                trace_rows)
     ax1.set_title(rf"formation error $e^f$ ($\nu$ = {trace_radius:g}, $\alpha$ = 0.15)")
     ax2.set_title(r"centroid error $e^c$")
