@@ -32,7 +32,6 @@ from studies._runner import write_csv
 FORMAT_VERSION = 1
 
 
-
 def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
     """Run the study and return a JSON-able summary.
 

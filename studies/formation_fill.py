@@ -58,7 +58,6 @@ def random_star_polygon(seed: int, n_vertices: int = 9, radius: float = 5.0) -> 
     return np.column_stack([radii * np.cos(angles), radii * np.sin(angles)]) + radius
 
 
-
 def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
     """Run the study and return a JSON-able summary.
 

@@ -35,7 +35,6 @@ PENTAGON = np.array([[0.0, 0.0], [4.0, -1.0], [6.0, 2.0], [3.0, 5.0], [-0.5, 3.0
 RECTANGLE = np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 6.0], [0.0, 6.0]])
 
 
-
 def _fmt(value):
     return "" if value is None or not np.isfinite(value) else repr(float(value))
 

@@ -38,7 +38,6 @@ PAPER_KP = 0.03
 PAPER_RADII = (10.0, 40.0, 150.0)
 
 
-
 def main(out_dir, seed: int = 0, quick: bool = False) -> dict:
     """Run the study; returns a JSON-able summary (``seed`` draws the start of the error traces).
 
