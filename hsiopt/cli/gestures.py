@@ -137,6 +137,25 @@ def _read_emg(path: str, rate: float):
     return recording
 
 
+def _timing_warnings(recording, rate: float, path: str) -> list[str]:
+    """Train and decode use the samples back to back at ``rate``: say so when the file's own
+    time stamps disagree (lost samples, or a different rate)."""
+    n = len(recording.emg)
+    if n < 2:
+        return []
+    span = float(recording.emg.t[-1] - recording.emg.t[0])
+    expected = span * rate + 1.0
+    if abs(expected - n) <= max(0.1 * rate, 0.005 * n):
+        return []
+    effective = (n - 1) / span if span > 0 else float("inf")
+    return [
+        f"{path}: the time stamps span {span:.2f} s for {n} samples ({effective:.1f} Hz, "
+        f"{len(recording.emg_gaps)} gaps): either ~{abs(round(expected - n))} samples "
+        f"{'are missing' if expected > n else 'too many'} or the rate is not {rate:g} Hz; the "
+        f"samples are used back to back at {rate:g} Hz, so times after a loss are shifted"
+    ]
+
+
 def run_train(args: argparse.Namespace) -> int:
     from hsiopt.errors import InputError
     from hsiopt.myo.gestures import GestureHMM, parse_gesture_order
@@ -157,6 +176,8 @@ def run_train(args: argparse.Namespace) -> int:
                               start_s=args.start)
     model.save(args.output)
     info = model.training_
+    info["warnings"] = list(info["warnings"]) + _timing_warnings(recording, args.rate,
+                                                                 args.calibration)
     payload = {
         "model": args.output,
         "gestures": list(GESTURE_NAMES),
@@ -214,7 +235,11 @@ def run_decode(args: argparse.Namespace) -> int:
                    for t, k, post in frames],
     }
     # text: one line per run of the same gesture
+    timing = _timing_warnings(recording, model.settings.rate, args.stream)
+    if timing:
+        payload["warnings"] = timing
     lines = [f"{len(frames)} frames, {n / model.settings.rate:.1f} s"]
+    lines += [f"warning: {message}" for message in timing]
     start = 0
     for i in range(1, len(frames) + 1):
         if i == len(frames) or frames[i][1] != frames[start][1]:

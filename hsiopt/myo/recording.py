@@ -520,7 +520,8 @@ def _split(line: str, delimiter: str | None) -> list[str]:
 
 
 def _guess_delimiter(line: str) -> str | None:
-    for candidate in (",", ";", "\t"):
+    # ";" and tab first: a ";"- or tab-separated line may hold decimal commas ("0,005")
+    for candidate in (";", "\t", ","):
         if candidate in line:
             return candidate
     return None
@@ -532,16 +533,24 @@ def _is_number(text: str) -> bool:
     return text.lower() in {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity"}
 
 
-def _fast_matrix(rows, delimiter, n_columns) -> np.ndarray | None:
-    """All rows as floats with numpy's C parser, or None if anything is irregular."""
+def _fast_matrix(rows, delimiter, n_columns, usecols=None) -> np.ndarray | None:
+    """All rows (columns ``usecols``, default all) as floats with numpy's C parser, or None if
+    anything is irregular."""
+    width = n_columns if usecols is None else len(usecols)
     if not rows:
-        return np.zeros((0, n_columns))
+        return np.zeros((0, width))
     body = "\n".join(text for _, text, _ in rows)
     if '"' in body:
         return None
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error")
+            if usecols is not None:
+                # every row must have n_columns fields (loadtxt only checks rows agree)
+                if delimiter is None or body.count(delimiter) != len(rows) * (n_columns - 1):
+                    return None
+                return np.loadtxt(io.StringIO(body), delimiter=delimiter, dtype=float,
+                                  ndmin=2, comments=None, usecols=list(usecols))
             matrix = np.loadtxt(io.StringIO(body), delimiter=delimiter, dtype=float, ndmin=2,
                                 comments=None)
     except (ValueError, UserWarning):
@@ -551,27 +560,42 @@ def _fast_matrix(rows, delimiter, n_columns) -> np.ndarray | None:
     return matrix
 
 
-def _slow_matrix(rows, delimiter, n_columns, path: Path) -> np.ndarray:
-    """Row by row, raising FileFormatError at the first malformed line."""
-    out = np.empty((len(rows), n_columns))
+_DECIMAL_COMMA = re.compile(r"^[+-]?\d*,\d+$")
+
+
+def _slow_matrix(rows, delimiter, n_columns, path: Path, usecols=None) -> np.ndarray:
+    """Row by row, raising FileFormatError at the first malformed line.
+
+    Only the columns ``usecols`` (default all) must be numbers; with ``;``, tab or whitespace
+    separators a decimal comma (``0,005``) is read as a decimal point.
+    """
+    columns = list(range(n_columns)) if usecols is None else list(usecols)
+    out = np.empty((len(rows), len(columns)))
     for i, (lineno, text, _) in enumerate(rows):
         fields = _split(text, delimiter)
         if len(fields) != n_columns:
             raise FileFormatError(
                 f"{path}: line {lineno}: expected {n_columns} columns, found {len(fields)}"
             )
-        for c, field_text in enumerate(fields):
+        for j, c in enumerate(columns):
+            field_text = fields[c]
+            if delimiter != "," and _DECIMAL_COMMA.match(field_text):
+                field_text = field_text.replace(",", ".")
             try:
-                out[i, c] = float(field_text)
+                out[i, j] = float(field_text)
             except ValueError:
                 raise FileFormatError(
-                    f"{path}: line {lineno}: column {c + 1}: not a number: {field_text!r}"
+                    f"{path}: line {lineno}: column {c + 1}: not a number: {fields[c]!r}"
                 ) from None
     return out
 
 
-def _check_channels(matrix: np.ndarray, first_channel: int, rows, delimiter, path: Path) -> None:
-    """Raise at the first non-finite, non-integer or out-of-int8 EMG value (names line/column)."""
+def _check_channels(matrix: np.ndarray, first_channel: int, rows, delimiter, path: Path,
+                    source_columns=None) -> None:
+    """Raise at the first non-finite, non-integer or out-of-int8 EMG value (names line/column).
+
+    ``source_columns[k]`` is the file column (0-based) of matrix column ``k`` (default ``k``).
+    """
     values = matrix[:, first_channel:]
     with np.errstate(invalid="ignore"):
         bad = ~np.isfinite(values) | (values != np.round(values)) | (values < -128) | (values > 127)
@@ -579,16 +603,20 @@ def _check_channels(matrix: np.ndarray, first_channel: int, rows, delimiter, pat
         return
     i, c = np.argwhere(bad)[0]
     lineno, text, _ = rows[i]
-    column = first_channel + c + 1
-    field_text = _split(text, delimiter)[first_channel + c]
+    file_column = first_channel + c if source_columns is None else source_columns[first_channel + c]
+    field_text = _split(text, delimiter)[file_column]
     value = values[i, c]
     if not np.isfinite(value):
         problem = f"{field_text!r} is not finite"
     elif value != np.round(value):
         problem = f"EMG value {field_text!r} is not an integer"
+        finite = values[np.isfinite(values)]
+        if finite.size and float(np.max(np.abs(finite))) < 1.0:
+            problem += (" (all values are below 1 in magnitude: scaled EMG, e.g. volts? hsiopt "
+                        "reads the Myo's raw int8 values)")
     else:
-        problem = f"EMG value {field_text!r} is outside -128..127"
-    raise FileFormatError(f"{path}: line {lineno}: column {column}: {problem}")
+        problem = f"EMG value {field_text!r} is outside -128..127 (not raw int8 Myo EMG)"
+    raise FileFormatError(f"{path}: line {lineno}: column {file_column + 1}: {problem}")
 
 
 def _check_times(times: np.ndarray, rows, path: Path) -> None:
@@ -609,17 +637,22 @@ def _infer_time_scale(raw: np.ndarray, rate: float, path: Path) -> float:
     if positive.size == 0:
         raise FileFormatError(f"{path}: the time column never increases")
     median = float(np.median(positive))
-    best = min((1.0, 1e-3, 1e-6, 1e-9), key=lambda s: abs(math.log(median * s * rate)))
-    if abs(math.log(median * best * rate)) > math.log(4.0):
-        raise FileFormatError(
-            f"{path}: cannot interpret the time column: median spacing {median:g} is not close to "
-            f"1/{rate:g} s in s, ms, us or ns"
-        )
-    return best
+    # host arrival stamps come in bursts (many tiny spacings): then the mean spacing decides
+    mean = float(raw[-1] - raw[0]) / (raw.size - 1)
+    for spacing in (median, mean):
+        best = min((1.0, 1e-3, 1e-6, 1e-9), key=lambda s: abs(math.log(spacing * s * rate)))
+        if abs(math.log(spacing * best * rate)) <= math.log(4.0):
+            return best
+    raise FileFormatError(
+        f"{path}: cannot interpret the time column: median spacing {median:g} (mean {mean:g}) "
+        f"is not close to 1/{rate:g} s in s, ms, us or ns (wrong --rate?)"
+    )
 
 
 def _is_time_name(name: str) -> bool:
-    return name in _TIME_NAMES or name.split("_")[0].split(" ")[0] in {"t", "time", "timestamp"}
+    tokens = [tok for tok in re.split(r"[^a-z]+", name.lower()) if tok]
+    return name in _TIME_NAMES or (bool(tokens) and tokens[0] in {
+        "t", "time", "times", "timestamp", "timestamps", "ts", "elapsed"})
 
 
 def read_emg_csv(
@@ -654,6 +687,14 @@ def read_emg_csv(
 
 def _read_emg_csv_layout(path, rate: float, gap_factor: float):
     """:func:`read_emg_csv` plus a one-line description of how the file was interpreted."""
+    block, gaps, layout, _ = _read_emg_csv_full(path, rate, gap_factor)
+    return block, gaps, layout
+
+
+def _read_emg_csv_full(path, rate: float, gap_factor: float):
+    """(block, gaps, layout, origin): ``origin`` is the first sample's raw time stamp and the
+    seconds per unit, ``(raw, scale)``, on the file's own clock (None without a time column),
+    to align a separate IMU file with the EMG."""
     path = Path(path)
     if not (math.isfinite(rate) and rate > 0):
         raise InputError(f"rate must be > 0 Hz, got {rate!r}")
@@ -666,25 +707,45 @@ def _read_emg_csv_layout(path, rate: float, gap_factor: float):
     first_column = None  # "time", "index" or None (8 columns); decided below when headerless
     own_format = False
     header_names = None
+    columns = None  # file columns read: [time column,] 8 channels (None: all n_columns)
+    name_scale = None  # seconds per unit named in the time column's header, if any
+    ignored: list[str] = []
+    label_last = False
     if not all(_is_number(f) for f in fields):  # a header row
         names = [f.lower() for f in fields]
         header_names = fields
-        if len(names) == 9 and _is_time_name(names[0]):
-            first_column = "time"
+        mapped = _map_emg_header(fields, path, lineno)
+        if mapped is not None:
+            time_index, channel_indices, ignored = mapped
+            n_columns = len(names)
+            if time_index is not None:
+                first_column = "time"
+                columns = [time_index] + channel_indices
+                name_scale = _unit_from_name(fields[time_index])
+            else:
+                columns = channel_indices
             own_format = tuple(names) == EMG_COLUMNS
+            if columns == list(range(n_columns)):
+                columns = None
+        elif len(names) == 9 and _is_time_name(names[0]):
+            first_column = "time"
+            name_scale = _unit_from_name(fields[0])
         elif len(names) == 9 and names[0] in _INDEX_NAMES:
             first_column = "index"
         elif len(names) == 9:
             raise FileFormatError(
                 f"{path}: line {lineno}: 9 columns but the first ({fields[0]!r}) is not named "
-                "like a time column (t, time, timestamp) or a row index"
+                "like a time column (t, time, timestamp) or a row index, and the columns are not "
+                "named like 8 EMG channels (emg1..emg8, emg0..emg7, ch1..ch8, channel1..channel8)"
             )
         elif len(names) != 8:
             raise FileFormatError(
                 f"{path}: line {lineno}: expected 8 EMG columns (or time + 8), found {len(names)} "
-                "in the header"
+                "in the header, and no 8 columns named like EMG channels (emg1..emg8, "
+                "emg0..emg7, ch1..ch8, channel1..channel8)"
             )
-        n_columns = len(names)
+        if mapped is None:
+            n_columns = len(names)
         rows = rows[1:]
         if own_format and rows and rows[-1][2]:
             rows = rows[:-1]  # hsiopt's writer ends every row: this one was cut by a crash
@@ -692,23 +753,40 @@ def _read_emg_csv_layout(path, rate: float, gap_factor: float):
             raise FileFormatError(f"{path}: no EMG samples found")
     else:
         n_columns = len(fields)
-        if n_columns not in (8, 9):
+        if n_columns not in (8, 9, 10):
             raise FileFormatError(
                 f"{path}: line {lineno}: expected 8 EMG columns (or time + 8), found {n_columns}"
             )
-    matrix = _fast_matrix(rows, delimiter, n_columns)
+    matrix = _fast_matrix(rows, delimiter, n_columns, columns)
     if matrix is None:
-        matrix = _slow_matrix(rows, delimiter, n_columns, path)
-    if n_columns == 9 and first_column is None:
+        matrix = _slow_matrix(rows, delimiter, n_columns, path, columns)
+    if header_names is None and n_columns in (9, 10):
         first_column = _classify_first_column(matrix[:, 0])
-        if first_column is None:
+        label_last = _looks_like_labels(matrix[:, -1])
+        if n_columns == 9 and first_column is None and label_last:
+            columns = list(range(8))
+            matrix = matrix[:, :8]
+            ignored = ["column 9 (a label)"]
+        elif n_columns == 10 and first_column is not None and label_last:
+            columns = list(range(9))
+            matrix = matrix[:, :9]
+            ignored = ["column 10 (a label)"]
+        elif n_columns == 10:
+            raise FileFormatError(
+                f"{path}: line {rows[0][0]}: 10 columns without a header: only time + 8 EMG "
+                "channels + a label is understood, and these columns are not that; add a header "
+                "naming the columns (e.g. time,emg1,...,emg8,label)"
+            )
+        elif first_column is None:
             raise FileFormatError(
                 f"{path}: line {rows[0][0]}: 9 columns: expected time + 8 EMG channels, but the "
-                f"first column ({_split(rows[0][1], delimiter)[0]!r}, ...) is not a time column"
+                f"first column ({_split(rows[0][1], delimiter)[0]!r}, ...) is not a time column "
+                "(and the last is not a label column); add a header naming the columns"
             )
-    first_channel = 1 if n_columns == 9 else 0
-    _check_channels(matrix, first_channel, rows, delimiter, path)
+    first_channel = 1 if first_column is not None else 0
+    _check_channels(matrix, first_channel, rows, delimiter, path, columns)
     emg = matrix[:, first_channel:].astype(np.int8)
+    origin = None
     if first_column is None:
         t = np.arange(emg.shape[0]) / rate
         layout = f"8 channels, times from the rate {rate:g} Hz"
@@ -718,17 +796,125 @@ def _read_emg_csv_layout(path, rate: float, gap_factor: float):
         if own_format:
             t = raw.copy()
             layout = "hsiopt columns t,emg0..emg7, t in s"
-        elif first_column == "index" or (raw.size > 1 and np.all(np.diff(raw) == 1)):
+        elif first_column == "index" or (raw.size > 1 and np.all(np.diff(raw) == 1)
+                                         and name_scale is None):
             t = (raw - raw[0]) / rate  # a sample index 0, 1, 2, ...
             layout = f"row index + 8 channels, times from the rate {rate:g} Hz"
         else:
-            scale = _infer_time_scale(raw, rate, path) if raw.size > 1 else 1.0
+            scale = _time_scale(raw, rate, path, name_scale,
+                                header_names[columns[0] if columns else 0]
+                                if header_names is not None else None)
             t = (raw - raw[0]) * scale
-            unit = {1.0: "s", 1e-3: "ms", 1e-6: "us", 1e-9: "ns"}[scale]
+            origin = (float(raw[0]), scale)
+            unit = _UNIT_NAMES[scale]
             layout = f"time in {unit} (shifted to start at 0) + 8 channels"
+    if ignored:
+        layout += f"; ignored: {', '.join(ignored)}"
     if header_names is not None and not own_format:
         layout += f"; header {','.join(header_names)}"
-    return EmgBlock(t=t, emg=emg), detect_gaps(t, rate, gap_factor), layout
+    return EmgBlock(t=t, emg=emg), detect_gaps(t, rate, gap_factor), layout, origin
+
+
+_UNIT_NAMES = {1.0: "s", 1e-3: "ms", 1e-6: "us", 1e-9: "ns"}
+_UNITS = {"s": 1.0, "sec": 1.0, "secs": 1.0, "second": 1.0, "seconds": 1.0, "ms": 1e-3,
+          "msec": 1e-3, "millis": 1e-3, "millisecond": 1e-3, "milliseconds": 1e-3, "us": 1e-6,
+          "usec": 1e-6, "micros": 1e-6, "microsecond": 1e-6, "microseconds": 1e-6, "ns": 1e-9,
+          "nanos": 1e-9, "nanoseconds": 1e-9}
+# names of columns that are certainly not EMG channels (refused if a legacy layout would read
+# them as one)
+_NOT_EMG = re.compile(r"label|class|gesture|pose|moving|target|activity|quat|orient|acc|gyr|"
+                      r"imu|characteristic|rep|subject|trial")
+_CHANNEL = re.compile(r"^(emg|semg|rawemg|emgraw|channel|chan|ch|c|e|pod|sensor|electrode|s)(\d+)$")
+
+
+def _normalise(name: str) -> str:
+    return re.sub(r"[^a-z0-9]", "", name.lower().replace("\u00b5", "u"))
+
+
+def _unit_from_name(name: str) -> float | None:
+    """Seconds per unit of a time column named e.g. ``time_ms``, ``Time (s)``, ``timestamp[us]``."""
+    tokens = [tok for tok in re.split(r"[^a-z]+", name.lower().replace("\u00b5", "u")) if tok]
+    for tok in tokens[1:] if len(tokens) > 1 else tokens:
+        if tok in _UNITS:
+            return _UNITS[tok]
+    return None
+
+
+def _time_scale(raw, rate, path, name_scale, name) -> float:
+    """The time column's unit: the one its name says, else inferred from the spacing; a name
+    that contradicts a clear spacing is an error."""
+    inferred = None
+    if raw.size > 1:
+        try:
+            inferred = _infer_time_scale(raw, rate, path)
+        except FileFormatError:
+            if name_scale is None:
+                raise
+    if name_scale is None:
+        return 1.0 if inferred is None else inferred
+    if inferred is not None and inferred != name_scale:
+        raise FileFormatError(
+            f"{path}: the time column {name!r} says {_UNIT_NAMES[name_scale]}, but its spacing "
+            f"fits {_UNIT_NAMES[inferred]} at {rate:g} Hz (wrong header or wrong --rate?)"
+        )
+    return name_scale
+
+
+def _map_emg_header(fields: list[str], path: Path, lineno: int):
+    """Find 8 EMG channel columns by name: ``(time column or None, channel columns, ignored
+    names)``, or None when no column is named like a channel (the positional rules apply)."""
+    norm = [_normalise(f) for f in fields]
+    groups: dict[str, dict[int, int]] = {}
+    for i, name in enumerate(norm):
+        match = _CHANNEL.match(name)
+        if match:
+            numbers = groups.setdefault(match.group(1), {})
+            if int(match.group(2)) in numbers:
+                raise FileFormatError(f"{path}: line {lineno}: the column {fields[i]!r} appears "
+                                      "twice: cannot tell which is the EMG")
+            numbers[int(match.group(2))] = i
+    chosen = None
+    for prefix, numbers in groups.items():
+        if set(numbers) in ({*range(8)}, {*range(1, 9)}):
+            if chosen is not None:
+                raise FileFormatError(
+                    f"{path}: line {lineno}: two sets of 8 EMG channel columns "
+                    f"({chosen[0]}... and {prefix}...): cannot tell which is the EMG"
+                )
+            chosen = (prefix, [numbers[k] for k in sorted(numbers)])
+    if chosen is None:
+        if len(fields) in (8, 9) and not any(_NOT_EMG.search(n) for n in norm[-8:]):
+            return None  # positional layouts (8 channels, time/index + 8)
+        found = sorted({f"{p}{min(n)}..{p}{max(n)}" for p, n in groups.items()})
+        raise FileFormatError(
+            f"{path}: line {lineno}: cannot find 8 EMG channel columns in the header "
+            f"({','.join(fields)}): expected 8 columns named like emg1..emg8, emg0..emg7, "
+            f"ch1..ch8 or channel1..channel8" + (f" (found {', '.join(found)})" if found else "")
+        )
+    channels = chosen[1]
+    times = [i for i, name in enumerate(fields)
+             if i not in channels and _is_time_name(name.lower().strip())]
+    if len(times) > 1:
+        raise FileFormatError(
+            f"{path}: line {lineno}: several time columns "
+            f"({', '.join(repr(fields[i]) for i in times)}): cannot tell which to use"
+        )
+    time_index = times[0] if times else None
+    ignored = [fields[i] or f"column {i + 1}" for i in range(len(fields))
+               if i not in channels and i != time_index
+               and not (i == 0 and norm[i] in {_normalise(x) for x in _INDEX_NAMES})]
+    return time_index, channels, ignored
+
+
+def _looks_like_labels(column: np.ndarray) -> bool:
+    """A class label column: small non-negative integers that change rarely (runs of >= 20
+    samples on average, or constant), unlike a live EMG channel."""
+    if column.size < 40 or not np.all(np.isfinite(column)):
+        return False
+    if not np.all((column == np.round(column)) & (column >= 0) & (column <= 255)):
+        return False
+    changes = int(np.count_nonzero(np.diff(column)))
+    return changes * 20 <= column.size and np.unique(column).size <= 64
 
 
 def _classify_first_column(first: np.ndarray) -> str | None:
@@ -745,20 +931,30 @@ def _classify_first_column(first: np.ndarray) -> str | None:
 
 def read_imu_csv(path: str | os.PathLike, *, gap_factor: float = 3.0,
                  rate: float = IMU_RATE_HZ) -> tuple[ImuBlock, list[Gap]]:
-    """Read hsiopt's ``_imu.csv`` (header ``t,qw,qx,qy,qz,ax,ay,az,gx,gy,gz``).
+    """Read hsiopt's ``_imu.csv`` (header ``t,qw,qx,qy,qz,ax,ay,az,gx,gy,gz``) or another
+    tool's IMU CSV whose header names a time column, the quaternion (w, x, y, z), the
+    acceleration and the angular velocity (see :func:`_map_imu_header`); times of other tools'
+    files are shifted to start at 0.
 
     Raises
     ------
     FileFormatError
-        Unreadable file, wrong header, or a bad row (names the file and line).
+        Unreadable file, unrecognised header, or a bad row (names the file and line).
     """
+    block, gaps, _, _ = _read_imu_full(path, gap_factor, rate)
+    return block, gaps
+
+
+def _read_imu_full(path, gap_factor: float, rate: float):
+    """(block, gaps, layout, origin) of an IMU CSV; ``origin`` as in :func:`_read_emg_csv_full`."""
     path = Path(path)
     rows = _read_lines(path, "IMU file")
     if not rows:
         raise FileFormatError(f"{path}: empty IMU file (no header)")
     lineno, text, _ = rows[0]
     if tuple(f.lower() for f in _split(text, ",")) != IMU_COLUMNS:
-        raise FileFormatError(f"{path}: line {lineno}: expected the header {','.join(IMU_COLUMNS)}")
+        table = _read_imu_table(path, rows, rate)
+        return _foreign_imu_block(path, [table], rate, gap_factor)
     rows = rows[1:]
     if rows and rows[-1][2]:
         rows = rows[:-1]  # a row cut by a crash
@@ -772,7 +968,158 @@ def read_imu_csv(path: str | os.PathLike, *, gap_factor: float = 3.0,
                               "NaN or infinite value")
     _check_times(data[:, 0], rows, path)
     block = ImuBlock(t=data[:, 0], quaternion=data[:, 1:5], accel=data[:, 5:8], gyro=data[:, 8:11])
-    return block, detect_gaps(block.t, rate, gap_factor)
+    return block, detect_gaps(block.t, rate, gap_factor), "hsiopt IMU columns", None
+
+
+_IMU_PART = re.compile(r"^([a-z]+?)(w|x|y|z|1|2|3)$")
+_IMU_PREFIXES = {
+    "q": {"q", "quat", "quaternion", "ori", "orient", "orientation", "rot", "rotation"},
+    "a": {"a", "acc", "accel", "accelerometer", "acceleration"},
+    "g": {"g", "gyr", "gyro", "gyroscope"},
+}
+_IMU_PARTS = {"q": ("w", "x", "y", "z"), "a": ("x", "y", "z"), "g": ("x", "y", "z")}
+_IMU_WHAT = {"q": "quaternion", "a": "acceleration", "g": "angular velocity"}
+
+
+def _map_imu_header(fields: list[str], role: str | None = None) -> dict[str, dict[str, int]]:
+    """Columns of ``q`` (w, x, y, z), ``a`` and ``g`` (x, y, z) by name: ``qw``, ``quat_w``,
+    ``ori_w``, ``OrientationW``, ``ax``, ``acc_x``, ``accel_1``, ``AccX``, ``gx``, ``gyro_1``,
+    ``GyroX``, ... (1, 2, 3 mean x, y, z). With ``role`` (a one-sensor file such as Myo Connect's
+    ``orientation-*.csv``), bare ``w``, ``x``, ``y``, ``z`` belong to that sensor."""
+    found: dict[str, dict[str, int]] = {"q": {}, "a": {}, "g": {}}
+    for i, name in enumerate(_normalise(f) for f in fields):
+        if role is not None and name in _IMU_PARTS[role]:
+            found[role].setdefault(name, i)
+            continue
+        match = _IMU_PART.match(name)
+        if not match:
+            continue
+        prefix, part = match.group(1), {"1": "x", "2": "y", "3": "z"}.get(match.group(2),
+                                                                         match.group(2))
+        for key, prefixes in _IMU_PREFIXES.items():
+            if prefix in prefixes and part in _IMU_PARTS[key]:
+                found[key].setdefault(part, i)
+    return found
+
+
+def _read_imu_table(path: Path, rows, rate: float, role: str | None = None) -> dict:
+    """One IMU CSV with a header: raw time column and whichever sensors it names."""
+    lineno, text, _ = rows[0]
+    delimiter = _guess_delimiter(text)
+    fields = _split(text, delimiter)
+    if all(_is_number(f) for f in fields):
+        raise FileFormatError(
+            f"{path}: line {lineno}: an IMU file needs a header naming its columns (time, "
+            "quaternion w,x,y,z, acceleration x,y,z, gyroscope x,y,z), e.g. "
+            + ",".join(IMU_COLUMNS)
+        )
+    found = _map_imu_header(fields, role)
+    wanted = [role] if role is not None else ["q", "a", "g"]
+    missing = [f"{_IMU_WHAT[k]} {'/'.join(p for p in _IMU_PARTS[k] if p not in found[k])}"
+               for k in wanted if len(found[k]) != len(_IMU_PARTS[k])]
+    times = [i for i, f in enumerate(fields) if _is_time_name(f.lower().strip())]
+    if missing or len(times) != 1:
+        problem = (f"no column for {'; '.join(missing)}" if missing else
+                   "no time column" if not times else
+                   f"several time columns ({', '.join(repr(fields[i]) for i in times)})")
+        raise FileFormatError(
+            f"{path}: line {lineno}: unrecognised IMU header ({problem}): expected "
+            f"{','.join(IMU_COLUMNS)} or a time column (t, time, timestamp) with quaternion "
+            "(qw/quat_w/ori_w/orientation_w ..), acceleration (ax/acc_x/accel_1 ..) and "
+            "gyroscope (gx/gyro_x/gyro_1 ..) columns"
+        )
+    columns = [times[0]] + [found[k][p] for k in wanted for p in _IMU_PARTS[k]]
+    body = rows[1:]
+    if not body:
+        raise FileFormatError(f"{path}: no IMU samples found")
+    data = _fast_matrix(body, delimiter, len(fields), columns)
+    if data is None:
+        data = _slow_matrix(body, delimiter, len(fields), path, columns)
+    finite = np.isfinite(data).all(axis=1)
+    if not finite.all():
+        raise FileFormatError(f"{path}: line {body[int(np.flatnonzero(~finite)[0])][0]}: "
+                              "NaN or infinite value")
+    _check_times(data[:, 0], body, path)
+    table = {"path": path, "raw_t": data[:, 0], "name": fields[times[0]],
+             "name_scale": _unit_from_name(fields[times[0]])}
+    k = 1
+    for key in wanted:
+        table[key] = data[:, k:k + len(_IMU_PARTS[key])]
+        k += len(_IMU_PARTS[key])
+    return table
+
+
+def _foreign_imu_block(path: Path, tables: list[dict], rate: float, gap_factor: float):
+    """Combine IMU tables (one file, or Myo Connect's three) into a block: common time stamps,
+    units recognised from the magnitudes (unit quaternion or raw int16 / 16384; g or m/s^2)."""
+    raw = tables[0]["raw_t"]
+    parts = {}
+    for table in tables:
+        index = np.arange(raw.size)
+        if table is not tables[0]:
+            raw, index, other = np.intersect1d(raw, table["raw_t"], assume_unique=False,
+                                               return_indices=True)
+            for key in parts:
+                parts[key] = parts[key][index]
+            index = other
+        for key in ("q", "a", "g"):
+            if key in table:
+                parts[key] = table[key][index]
+    if raw.size == 0:
+        raise FileFormatError(f"{path}: the IMU files share no time stamps")
+    q, a, g = parts["q"], parts["a"], parts["g"]
+    q_norm = float(np.median(np.linalg.norm(q, axis=1)))
+    if abs(q_norm - 1.0) < 0.1:
+        units = "unit quaternion"
+    elif abs(q_norm / 16384.0 - 1.0) < 0.1:
+        q, a, g = q / 16384.0, a / 2048.0, g / 16.0
+        units = "raw int16 (quaternion/16384, accel/2048 g, gyro/16 deg/s)"
+    else:
+        raise FileFormatError(
+            f"{path}: the quaternion columns have median norm {q_norm:g}: expected 1 (unit "
+            "quaternion) or 16384 (the Myo's raw int16)"
+        )
+    a_norm = float(np.median(np.linalg.norm(a, axis=1)))
+    if 9.80665 * 0.5 < a_norm < 9.80665 * 2.0 and units == "unit quaternion":
+        a = a / 9.80665
+        units += ", accel in m/s^2 (converted to g)"
+    elif not 0.5 < a_norm < 2.0:
+        raise FileFormatError(
+            f"{path}: the acceleration columns have median norm {a_norm:g}: expected about 1 g "
+            "(or 9.8 m/s^2) for an armband"
+        )
+    table = tables[0]
+    scale = _time_scale(raw, rate, path, table["name_scale"], table["name"])
+    t = (raw - raw[0]) * scale
+    block = ImuBlock(t=t, quaternion=q, accel=a, gyro=g)
+    layout = (f"time in {_UNIT_NAMES[scale]}, {units}, gyro in deg/s; "
+              f"{', '.join(Path(tb['path']).name for tb in tables)}")
+    return block, detect_gaps(t, rate, gap_factor), layout, (float(raw[0]), scale)
+
+
+def _myo_connect_imu(emg_path: Path, rate: float, gap_factor: float):
+    """Myo Connect / MyoDataCapture IMU files next to ``emg-<stamp>.csv``:
+    ``orientation-<stamp>.csv`` (timestamp,x,y,z,w), ``accelerometer-<stamp>.csv`` and
+    ``gyro-<stamp>.csv`` (timestamp,x,y,z); None when there is no orientation file."""
+    match = re.match(r"^emg([-_]?.*)\.csv$", emg_path.name, re.IGNORECASE)
+    if not match:
+        return None
+    stem = match.group(1)
+    files = {role: emg_path.with_name(f"{name}{stem}.csv")
+             for role, name in (("q", "orientation"), ("a", "accelerometer"), ("g", "gyro"))}
+    if not files["q"].exists():
+        return None
+    missing = [str(p) for p in files.values() if not p.exists()]
+    if missing:
+        raise FileFormatError(f"{files['q']}: IMU recording incomplete: {', '.join(missing)} "
+                              "not found (orientation, accelerometer and gyro files go together)")
+    tables = []
+    for role, file in files.items():
+        rows = _read_lines(file, "IMU file")
+        if not rows:
+            raise FileFormatError(f"{file}: empty IMU file (no header)")
+        tables.append(_read_imu_table(file, rows, rate, role))
+    return _foreign_imu_block(files["q"], tables, rate, gap_factor)
 
 
 def _load_meta(path: Path) -> dict:
@@ -816,13 +1163,24 @@ def read_recording(
             prefix = text
         elif Path(text).is_file():
             emg_rate = float(rate) if rate is not None else EMG_RATE_HZ
-            emg, gaps, layout = _read_emg_csv_layout(text, emg_rate, gap_factor)
+            emg, gaps, layout, origin = _read_emg_csv_full(text, emg_rate, gap_factor)
+            found = {"emg": Path(text)}
+            imu, imu_gaps = _empty_imu(), []
+            connect = _myo_connect_imu(Path(text), IMU_RATE_HZ, gap_factor)
+            if connect is not None:
+                imu, imu_gaps, imu_layout, imu_origin = connect
+                emg, imu, emg_gaps_shift = _align(emg, imu, origin, imu_origin)
+                gaps = detect_gaps(emg.t, emg_rate, gap_factor) if emg_gaps_shift else gaps
+                imu_gaps = detect_gaps(imu.t, IMU_RATE_HZ, gap_factor)
+                found["imu"] = Path(text).with_name("orientation" + Path(text).name[3:])
+                layout += f"; IMU (Myo Connect files): {imu_layout}"
             return Recording(
                 emg=emg,
-                imu=_empty_imu(),
+                imu=imu,
                 metadata={},
                 emg_gaps=gaps,
-                paths={"emg": Path(text)},
+                imu_gaps=imu_gaps,
+                paths=found,
                 emg_rate=emg_rate,
                 layout=layout,
             )
@@ -837,11 +1195,16 @@ def read_recording(
     imu_rate = float(rates.get("imu", IMU_RATE_HZ))
     if not paths["emg"].exists():
         raise FileFormatError(f"recording {prefix!r} has no EMG file {str(paths['emg'])!r}")
-    emg, emg_gaps, layout = _read_emg_csv_layout(paths["emg"], emg_rate, gap_factor)
+    emg, emg_gaps, layout, origin = _read_emg_csv_full(paths["emg"], emg_rate, gap_factor)
     found = {"emg": paths["emg"]}
     if paths["imu"].exists():
-        imu, imu_gaps = read_imu_csv(paths["imu"], gap_factor=gap_factor, rate=imu_rate)
+        imu, imu_gaps, imu_layout, imu_origin = _read_imu_full(paths["imu"], gap_factor, imu_rate)
         found["imu"] = paths["imu"]
+        if imu_origin is not None or origin is not None:  # another tool's pair of files
+            emg, imu, _ = _align(emg, imu, origin, imu_origin)
+            emg_gaps = detect_gaps(emg.t, emg_rate, gap_factor)
+            imu_gaps = detect_gaps(imu.t, imu_rate, gap_factor)
+            layout += f"; IMU: {imu_layout}"
     else:
         imu, imu_gaps = _empty_imu(), []
     if meta:
@@ -850,6 +1213,24 @@ def read_recording(
         emg=emg, imu=imu, metadata=meta, emg_gaps=emg_gaps, imu_gaps=imu_gaps, paths=found,
         emg_rate=emg_rate, imu_rate=imu_rate, layout=layout,
     )
+
+
+def _align(emg: EmgBlock, imu: ImuBlock, emg_origin, imu_origin):
+    """Put EMG and IMU read from another tool's files on one time axis (t = 0 at the earlier
+    first sample) when both have time stamps on the same clock; else both start at 0.
+    Returns (emg, imu, shifted)."""
+    if emg_origin is None or imu_origin is None or not len(emg) or not len(imu):
+        return emg, imu, False
+    (emg_raw, emg_scale), (imu_raw, imu_scale) = emg_origin, imu_origin
+    if emg_scale == imu_scale:  # difference of the raw stamps: exact for integer stamps
+        lead = (imu_raw - emg_raw) * emg_scale  # > 0: the IMU starts later
+    else:
+        lead = imu_raw * imu_scale - emg_raw * emg_scale
+    if lead >= 0:
+        imu = ImuBlock(t=imu.t + lead, quaternion=imu.quaternion, accel=imu.accel, gyro=imu.gyro)
+    else:
+        emg = EmgBlock(t=emg.t - lead, emg=emg.emg)
+    return emg, imu, lead < 0
 
 
 def _empty_imu() -> ImuBlock:
