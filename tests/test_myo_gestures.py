@@ -210,6 +210,31 @@ def test_swapped_states_fall_back_to_supervised(monkeypatch, calibration):
     np.testing.assert_array_equal(m.means_, supervised.means_)
 
 
+def test_training_runs_blas_single_threaded_and_unchanged(monkeypatch, calibration, model):
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from hmmlearn import hmm
+
+    def blas_threads():
+        return [i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"]
+
+    before = blas_threads()
+    seen = []
+    original_fit = hmm.GaussianHMM.fit
+
+    def spying_fit(self, X, lengths=None):
+        seen.append(blas_threads())
+        return original_fit(self, X, lengths)
+
+    monkeypatch.setattr(hmm.GaussianHMM, "fit", spying_fit)
+    GestureHMM().fit_calibration(calibration)
+    assert seen and all(n == 1 for threads in seen for n in threads)
+    assert blas_threads() == before  # the limit is lifted afterwards
+    # the same model as training without the limit (the undecorated method)
+    plain = GestureHMM.fit_calibration.__wrapped__(GestureHMM(), calibration)
+    np.testing.assert_allclose(plain.means_, model.means_, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(plain.covars_, model.covars_, rtol=1e-10, atol=1e-12)
+
+
 def test_baum_welch_kept_only_if_decoding_agrees_better_with_the_protocol():
     """On a calibration where the user lags the cues by 0.7 s, refinement helps and is kept;
     on one that follows the cues it makes transition frames worse and is rejected."""

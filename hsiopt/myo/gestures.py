@@ -40,6 +40,7 @@ Models are saved as JSON (:meth:`GestureHMM.save`, :func:`load_model`), never pi
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -53,6 +54,27 @@ import numpy as np
 from hsiopt.errors import FileFormatError, InputError
 from hsiopt.myo.features import FeatureSettings, FeatureStream, emg_features
 from hsiopt.myo.samples import EMG_RATE_HZ, GESTURES, EmgBlock
+
+
+def _single_thread_blas(func):
+    """Run ``func`` with single-threaded BLAS (threadpoolctl, if installed).
+
+    Training works on tiny matrices (d x d Cholesky factors, triangular solves with a few hundred
+    frames); multi-threaded OpenBLAS only adds synchronisation there, and on a loaded 2-core
+    machine it made a 1-minute calibration 5-8x slower (0.7-0.8 s instead of 0.1 s).
+    """
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        try:
+            from threadpoolctl import threadpool_limits
+        except ImportError:
+            return func(*args, **kwargs)
+        with threadpool_limits(limits=1, user_api="blas"):
+            return func(*args, **kwargs)
+
+    return wrapper
+
 
 __all__ = [
     "FORMAT",
@@ -339,6 +361,7 @@ class GestureHMM:
         return out[0] if single else out
 
     # ------------------------------------------------------------------ training
+    @_single_thread_blas
     def fit_calibration(
         self,
         emg: np.ndarray,
