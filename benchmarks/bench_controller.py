@@ -2,7 +2,8 @@
 
 Target (issue 2, section 6): one step of the stacked sparse controller costs at most 1.5 x the time
 of the two bare sparse matrix-(M, 2) products ``D^{-1} L @ X`` and ``W @ X``, measured in the same
-run. Run with ``python -m benchmarks.bench_controller [--agents M] [--repeats R]``.
+run (medians of R interleaved rounds). Run with
+``python -m benchmarks.bench_controller [--agents M] [--repeats R]``.
 """
 
 from __future__ import annotations
@@ -15,15 +16,21 @@ import numpy as np
 TARGET_RATIO = 1.5
 
 
-def _best_time(func, repeats: int) -> float:
-    """Median of ``repeats`` timings (seconds) after one warm-up call."""
-    func()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
+def _median_times(funcs, repeats: int) -> list[float]:
+    """Median of ``repeats`` timings (seconds) of each function, after one warm-up call each.
+
+    The functions are timed in turn within every round (interleaved), so a change of the shared
+    machine's load during the run affects the step and its baseline alike.
+    """
+    for func in funcs:
         func()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
+    times = [[] for _ in funcs]
+    for _ in range(repeats):
+        for func, bucket in zip(funcs, times):
+            start = time.perf_counter()
+            func()
+            bucket.append(time.perf_counter() - start)
+    return [float(np.median(bucket)) for bucket in times]
 
 
 def main(agents: int = 100_000, repeats: int = 30, seed: int = 0) -> dict:
@@ -53,9 +60,8 @@ def main(agents: int = 100_000, repeats: int = 30, seed: int = 0) -> dict:
     x = np.ascontiguousarray(rng.normal(size=(agents, 2)))
     p, v, c, q = state.p, state.v, state.c, state.q
 
-    t_rw = _best_time(lambda: rw @ x, repeats)
-    t_w = _best_time(lambda: w @ x, repeats)
-    t_step = _best_time(lambda: ctrl.step_arrays(p, v, c, q), repeats)
+    t_rw, t_w, t_step = _median_times(
+        [lambda: rw @ x, lambda: w @ x, lambda: ctrl.step_arrays(p, v, c, q)], repeats)
     baseline = t_rw + t_w
     ratio = t_step / baseline
     print(f"D^-1 L @ X  (M x 2): {1e3 * t_rw:8.3f} ms")

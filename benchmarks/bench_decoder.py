@@ -3,9 +3,10 @@
 - forward step (one feature frame through the online forward recursion) <= 0.2 ms;
 - training on a 1-minute calibration (features + supervised init + Baum-Welch) < 2 s.
 
-Baselines measured in the same run: ``scipy.special.logsumexp`` of 5 values (the unavoidable core
-of one step), hmmlearn's ``score`` per frame on the same frames, and hmmlearn's own ``fit`` from
-its default k-means initialisation on the same features.
+Baselines measured in the same run: the 5 x 5 log-sum-exp of the prediction in bare numpy (the
+unavoidable core of one step), ``scipy.special.logsumexp`` of 5 values (the library call one might
+use instead; slower than a whole step), hmmlearn's ``score`` per frame on the same frames, and
+hmmlearn's own ``fit`` from its default k-means initialisation on the same features.
 
 Run: ``python -m benchmarks.bench_decoder``.
 """
@@ -77,6 +78,14 @@ def main() -> dict:
     values = np.random.default_rng(0).standard_normal(5)
     n_lse = 20000
     lse = _best_of(lambda: [logsumexp(values) for _ in range(n_lse)]) / n_lse
+    log_a = np.log(np.full((5, 5), 0.2))
+
+    def numpy_core():  # the 5 x 5 log-sum-exp of the prediction, in bare numpy
+        pred = values[:, None] + log_a
+        top = pred.max(axis=0)
+        return top + np.log(np.exp(pred - top).sum(axis=0))
+
+    core = _best_of(lambda: [numpy_core() for _ in range(n_lse)]) / n_lse
     reference = model.to_hmmlearn()
     few = X[:200]
     score = _best_of(lambda: [reference.score(few[i:i + 1]) for i in range(len(few))],
@@ -84,6 +93,8 @@ def main() -> dict:
     results["forward_step_ms"] = step * 1e3
     print(f"forward step ({len(X)} frames): {step * 1e6:8.1f} us/frame   target <= 200 us: "
           f"{'met' if step <= 2e-4 else 'NOT met'}")
+    print(f"  baseline numpy 5x5 log-sum-exp (max, exp, sum, log): {core * 1e6:8.1f} us   ratio "
+          f"{step / core:5.2f}")
     print(f"  baseline scipy logsumexp of 5 values: {lse * 1e6:8.1f} us   ratio "
           f"{step / lse:5.2f}")
     print(f"  baseline hmmlearn score of one frame: {score * 1e6:8.1f} us   ratio "

@@ -72,6 +72,20 @@ def main(argv: list[str] | None = None) -> dict:
     )
     results.update(tree_s=t_tree, graph_s=t_graph, graph_target_met=t_graph < GRAPH_TARGET_S)
 
+    def graph_with_matrices():
+        # disk_graph builds the adjacency only; the derived matrices are cached on first use
+        g = disk_graph(points, args.radius)
+        _ = (g.degrees, g.laplacian, g.normalized_laplacian, g.random_walk_laplacian,
+             g.metropolis_weights, g.is_connected)
+        return g
+
+    t_all, _ = best_time(graph_with_matrices, args.repeats)
+    print(
+        f"  {'+ D, L, L^N, D^-1 L, W, components':36s}{t_all:8.4f} s   ratio "
+        f"{t_all / t_tree:6.1f}x   (also < {GRAPH_TARGET_S} s: {'yes' if t_all < GRAPH_TARGET_S else 'NO'})"
+    )
+    results.update(graph_all_matrices_s=t_all)
+
     # ---- J_CON vs one sparse mat-vec, default ordering (graph matrices already cached)
     graph.laplacian  # noqa: B018 - build the cached Laplacian outside the timing of J_CON
     x = np.random.default_rng(1).standard_normal(m)

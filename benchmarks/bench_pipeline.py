@@ -97,12 +97,32 @@ def main() -> dict:
     for name, seconds in rows:
         print(f"{name:58s} {seconds:8.3f} {seconds / t_base:10.1f}")
     clicks = sum(e.kind != "move" for e in events)
-    print(f"events: {len(events)} ({clicks} clicks/scrolls); live configuration gives "
-          f"{'the same' if len(live_events) == len(events) else 'a different number of'} events")
+    same = _same_events(events, live_events)
+    verdict = "the same events (times, kinds, buttons, steps; positions to 1e-9)" if same else \
+        "DIFFERENT events"
+    print(f"events: {len(events)} ({clicks} clicks/scrolls); live configuration gives {verdict} "
+          f"({len(live_events)})")
     met = t_full < TARGET_S
     print(f"target: 1 minute replayed through the full pipeline in < {TARGET_S:g} s: "
-          f"{'MET' if met else 'NOT MET'} ({t_full:.3f} s; {60.0 / t_full:.0f}x real time)")
-    return {"seconds": dict(rows), "target_met": met, "events": len(events)}
+          f"{'MET' if met else 'NOT MET'} ({t_full:.3f} s; {60.0 / t_full:.0f}x real time; "
+          f"with the CSV read {t_read + t_full:.3f} s)")
+    return {"seconds": dict(rows), "read_s": t_read, "target_met": met, "events": len(events),
+            "live_same_events": same}
+
+
+def _same_events(a, b, atol: float = 1e-9) -> bool:
+    """Event streams equal: same times, kinds, buttons, steps, gestures; positions within ``atol``."""
+    import math
+
+    if len(a) != len(b):
+        return False
+    for e, f in zip(a, b):
+        if (e.t, e.kind, e.button, e.step, e.gesture) != (f.t, f.kind, f.button, f.step, f.gesture):
+            return False
+        for u, v in ((e.x, f.x), (e.y, f.y)):
+            if not (math.isnan(u) and math.isnan(v)) and not abs(u - v) <= atol:
+                return False
+    return True
 
 
 if __name__ == "__main__":
