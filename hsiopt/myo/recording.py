@@ -19,22 +19,31 @@ The :class:`Recorder` appends rows and flushes both CSVs at least every ``flush_
 or a killed process loses at most the last second. ``fsync=True`` also forces the data to the disk.
 The readers ignore a last row without a line end in hsiopt's own files (a row cut by a crash).
 
-Plain EMG CSVs (public Myo data sets)
--------------------------------------
-:func:`read_emg_csv` also reads files with 8 integer columns per row (an optional header row; ``,``
-``;``, tab or whitespace separated; ``#`` comment lines and blank lines skipped). Times are
-synthesised as ``k / rate``. A file with 9 columns has a first column that is either
+Other tools' files (public Myo data sets and recorders)
+-------------------------------------------------------
+:func:`read_emg_csv` also reads (docs/myo.md, "Other tools' files", has the table and sources):
 
-- a *time*: its header names it (``t``, ``time``, ``timestamp``, ``ts``, ...) or, without a header,
-  it is non-decreasing and is not itself a valid EMG channel (some value outside -128..127 or not
-  an integer). The unit is inferred from the median sample spacing (s, ms, us or ns, whichever
-  brings it closest to ``1 / rate``) and times are shifted to start at 0; or
-- a *row index*: named like one (empty, as pandas writes it, ``index``, ``Unnamed: 0``,
-  ``sample``) or counting 0, 1, 2, ...; times are then synthesised from the rate.
+- *with a header*: the 8 channels found by name (one set of ``emg1..emg8``, ``emg0..emg7``,
+  ``ch1..ch8``, ``Channel_1..``, ... in any position), the time column by name (``t``, ``time``,
+  ``timestamp``, ``Time (s)``, ``time_ms``, ...), an index column skipped, every other column
+  (labels, flags, IMU) ignored and listed in the layout; without channel names, 8 columns or a
+  time/index column + 8 (positional), unless a name says it is not EMG (``label``, ...). No set,
+  two sets, repeated names or several time columns: :class:`~hsiopt.errors.FileFormatError`.
+- *without a header*: 8 channels; 9 columns = time + 8 (the first column non-decreasing and not a
+  valid channel, or 0, 1, 2, ...) or else 8 + a label (small non-negative integers changing
+  rarely); 10 columns = time + 8 + label. Otherwise refused.
+- the time unit as named (``time_ms``) or inferred (s, ms, us or ns: median, else mean spacing
+  within a factor 4 of ``1 / rate``); a name the spacing contradicts is refused. Times are shifted
+  to start at 0. ``,`` ``;`` tab or whitespace separators (``;``/tab first, decimal commas read),
+  BOM, CRLF, quotes, trailing separators, ``#`` comments and blank lines.
 
-Any other 9-column file is an error. Every value of a channel must be an integer in -128..127; a row
-with the wrong number of columns, NaN, a non-integer or an out-of-range value raises
-:class:`~hsiopt.errors.FileFormatError` naming the file, the line and the column.
+:func:`read_imu_csv` reads hsiopt's ``_imu.csv`` or a header naming a time column, quaternion,
+acceleration and gyroscope columns (unit quaternion or the band's raw int16; g or m/s^2;
+deg/s). :func:`read_recording` of Myo Connect's ``emg-<stamp>.csv`` also reads
+``orientation-<stamp>.csv`` (``timestamp,x,y,z,w``), ``accelerometer-`` and ``gyro-<stamp>.csv``;
+EMG and IMU files of one tool keep one clock. Every channel value must be an integer in
+-128..127; a bad row raises :class:`~hsiopt.errors.FileFormatError` naming the file, the line and
+the column.
 
 Gaps (a sample spacing above ``gap_factor / rate``, default 3 sample periods) are reported in
 :attr:`Recording.emg_gaps` / :attr:`Recording.imu_gaps`, not treated as errors.
