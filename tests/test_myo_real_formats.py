@@ -245,3 +245,14 @@ def test_gestures_cli_warns_when_time_stamps_disagree_with_the_rate(tmp_path, ca
                        imu=empty)
     assert _timing_warnings(steady, 200.0, "x.csv") == []
     assert "too many" in _timing_warnings(steady, 100.0, "x.csv")[0]
+
+
+def test_gestures_train_on_a_short_recording_is_one_clear_line(tmp_path, capsys):
+    from hsiopt.cli import main
+
+    path = write(tmp_path / "short.csv", rows(RNG.integers(-128, 128, (2000, 8))))
+    status = main(["gestures", "train", str(path), "-o", str(tmp_path / "m.json")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1
+    assert "calibration too short: 2000 samples = 10.0 s at 200 Hz" in err[0]
+    assert "needs 15 s" in err[0]

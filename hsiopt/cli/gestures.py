@@ -165,6 +165,14 @@ def run_train(args: argparse.Namespace) -> int:
     if not (0.0 < args.self_transition < 1.0):
         raise InputError(f"--self-transition must be in (0, 1), got {args.self_transition}")
     recording = _read_emg(args.calibration, args.rate)
+    seconds = len(recording.emg) / args.rate
+    needed = (0.0 if args.start == "auto" else args.start) + len(order) * args.gesture_seconds
+    if seconds < needed:
+        raise InputError(
+            f"{args.calibration}: calibration too short: {len(recording.emg)} samples = "
+            f"{seconds:.1f} s at {args.rate:g} Hz; one protocol cycle ({len(order)} gestures x "
+            f"{args.gesture_seconds:g} s, from --start) needs {needed:g} s (the protocol is 60 s)"
+        )
     model = GestureHMM(features=args.features, window_s=args.window, shift_s=args.shift,
                        rate=args.rate, covariance_type=args.covariance,
                        self_transition=args.self_transition, n_iter=args.iterations)
