@@ -76,7 +76,7 @@ def main() -> dict:
 
     step = _best_of(steps) / len(X)
     values = np.random.default_rng(0).standard_normal(5)
-    n_lse = 20000
+    n_lse = 2000  # scipy logsumexp takes ~0.2 ms a call: 2000 calls x 5 repeats = 2 s
     lse = _best_of(lambda: [logsumexp(values) for _ in range(n_lse)]) / n_lse
     log_a = np.log(np.full((5, 5), 0.2))
 
