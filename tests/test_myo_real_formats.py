@@ -256,3 +256,23 @@ def test_gestures_train_on_a_short_recording_is_one_clear_line(tmp_path, capsys)
     assert status == 2 and len(err) == 1
     assert "calibration too short: 2000 samples = 10.0 s at 200 Hz" in err[0]
     assert "needs 15 s" in err[0]
+
+
+def test_myo_connect_sensor_files_without_common_stamps(tmp_path):
+    # equally long files are joined row by row; otherwise refused
+    m = 20
+    q = unit_quaternions(m)
+    write(tmp_path / "emg-5.csv", ["timestamp," + EMG_NAMES] +
+          [f"{5000 * i},{r}" for i, r in enumerate(rows(EMG))])
+    write(tmp_path / "orientation-5.csv", ["timestamp,x,y,z,w"] + [
+        f"{20000 * i},{x!r},{y!r},{z!r},{w!r}" for i, (w, x, y, z) in enumerate(q.tolist())])
+    write(tmp_path / "accelerometer-5.csv",
+          ["timestamp,x,y,z"] + [f"{20000 * i + 7},0,0,-1" for i in range(m)])
+    write(tmp_path / "gyro-5.csv", ["timestamp,x,y,z"] + [f"{20000 * i + 9},{i},0,0" for i in range(m)])
+    rec = read_recording(tmp_path / "emg-5.csv")
+    np.testing.assert_allclose(rec.imu.quaternion, q)
+    np.testing.assert_allclose(rec.imu.gyro[:, 0], np.arange(m))
+    assert "row by row" in rec.layout
+    write(tmp_path / "gyro-5.csv", ["timestamp,x,y,z"] + [f"{20000 * i + 9},{i},0,0" for i in range(m - 3)])
+    with pytest.raises(FileFormatError, match="gyro-5.csv: its time stamps do not match"):
+        read_recording(tmp_path / "emg-5.csv")

@@ -1059,23 +1059,39 @@ def _read_imu_table(path: Path, rows, rate: float, role: str | None = None) -> d
 
 
 def _foreign_imu_block(path: Path, tables: list[dict], rate: float, gap_factor: float):
-    """Combine IMU tables (one file, or Myo Connect's three) into a block: common time stamps,
-    units recognised from the magnitudes (unit quaternion or raw int16 / 16384; g or m/s^2)."""
+    """Combine IMU tables (one file, or Myo Connect's three) into a block, units recognised
+    from the magnitudes (unit quaternion or raw int16 / 16384; g or m/s^2).
+
+    Several files are joined on their common time stamps (the Myo SDK stamps the three sensors
+    of one IMU sample alike); if fewer than 90 % of the rows match but the files have equally
+    many rows, row by row (one line per IMU event in each file); otherwise refused."""
     raw = tables[0]["raw_t"]
     parts = {}
+    joined = ""
+    sizes = {table["raw_t"].size for table in tables}
     for table in tables:
         index = np.arange(raw.size)
         if table is not tables[0]:
-            raw, index, other = np.intersect1d(raw, table["raw_t"], assume_unique=False,
-                                               return_indices=True)
+            common, index, other = np.intersect1d(raw, table["raw_t"], assume_unique=False,
+                                                  return_indices=True)
+            if common.size < 0.9 * min(sizes):
+                if raw.size != table["raw_t"].size:
+                    raise FileFormatError(
+                        f"{table['path']}: its time stamps do not match those of "
+                        f"{Path(tables[0]['path']).name} ({common.size} common of "
+                        f"{table['raw_t'].size}) and the files differ in length: cannot join "
+                        "the IMU sensors"
+                    )
+                index = other = np.arange(raw.size)
+                joined = "; sensors joined row by row"
+            else:
+                raw = common
             for key in parts:
                 parts[key] = parts[key][index]
             index = other
         for key in ("q", "a", "g"):
             if key in table:
                 parts[key] = table[key][index]
-    if raw.size == 0:
-        raise FileFormatError(f"{path}: the IMU files share no time stamps")
     q, a, g = parts["q"], parts["a"], parts["g"]
     q_norm = float(np.median(np.linalg.norm(q, axis=1)))
     if abs(q_norm - 1.0) < 0.1:
@@ -1102,7 +1118,7 @@ def _foreign_imu_block(path: Path, tables: list[dict], rate: float, gap_factor: 
     t = (raw - raw[0]) * scale
     block = ImuBlock(t=t, quaternion=q, accel=a, gyro=g)
     layout = (f"time in {_UNIT_NAMES[scale]}, {units}, gyro in deg/s; "
-              f"{', '.join(Path(tb['path']).name for tb in tables)}")
+              f"{', '.join(Path(tb['path']).name for tb in tables)}{joined}")
     return block, detect_gaps(t, rate, gap_factor), layout, (float(raw[0]), scale)
 
 
