@@ -276,3 +276,40 @@ def test_myo_connect_sensor_files_without_common_stamps(tmp_path):
     write(tmp_path / "gyro-5.csv", ["timestamp,x,y,z"] + [f"{20000 * i + 9},{i},0,0" for i in range(m - 3)])
     with pytest.raises(FileFormatError, match="gyro-5.csv: its time stamps do not match"):
         read_recording(tmp_path / "emg-5.csv")
+
+
+def test_pointer_decode_reads_myo_connect_files_like_the_hsiopt_recording(tmp_path, capsys):
+    import json
+
+    from hsiopt.cli import main
+
+    calib, model = tmp_path / "calib.csv", tmp_path / "model.json"
+    assert main(["gestures", "synth", str(calib), "--calibration", "--seed", "1"]) == 0
+    assert main(["gestures", "train", str(calib), "-o", str(model), "--iterations", "0"]) == 0
+    assert main(["myo", "record", str(tmp_path / "s"), "--synthetic", "--seconds", "6",
+                 "--seed", "3"]) == 0
+    capsys.readouterr()
+    own = read_recording(tmp_path / "s")
+    t0 = 1_462_391_932_000_000
+    te = t0 + np.round(own.emg.t * 1e6).astype(np.int64)
+    ti = t0 + np.round(own.imu.t * 1e6).astype(np.int64)
+    write(tmp_path / "emg-9.csv", ["timestamp," + EMG_NAMES] +
+          [f"{t},{r}" for t, r in zip(te, rows(own.emg.emg))])
+    write(tmp_path / "orientation-9.csv", ["timestamp,x,y,z,w"] + [
+        f"{t},{x!r},{y!r},{z!r},{w!r}" for t, (w, x, y, z) in zip(ti, own.imu.quaternion.tolist())])
+    for name, values in (("accelerometer", own.imu.accel), ("gyro", own.imu.gyro)):
+        write(tmp_path / f"{name}-9.csv", ["timestamp,x,y,z"] + [
+            f"{t},{a!r},{b!r},{c!r}" for t, (a, b, c) in zip(ti, values.tolist())])
+    outputs = []
+    for recording in (tmp_path / "s", tmp_path / "emg-9.csv"):
+        assert main(["pointer", "decode", str(model), str(recording), "--json"]) == 0
+        payload = json.loads(capsys.readouterr().out)
+        payload.pop("recording")
+        outputs.append(payload)
+    assert outputs[0]["imu_samples"] == len(own.imu) > 0
+    events = [payload.pop("events") for payload in outputs]
+    assert outputs[0] == outputs[1]
+    assert len(events[0]) == len(events[1]) > 0
+    for a, b in zip(*events):  # times differ by float rounding (1e-16 s) only
+        assert {k: v for k, v in a.items() if k != "t"} == {k: v for k, v in b.items() if k != "t"}
+        assert a["t"] == pytest.approx(b["t"], abs=1e-9)
