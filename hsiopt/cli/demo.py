@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
-from hsiopt.cli._common import add_json_flag, emit, finite_float, positive_float, positive_int
+from hsiopt.cli._common import (
+    add_json_flag,
+    emit,
+    finite_float,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+)
 
 DEFAULT_POLYGON = "0,0;10,0;5,8"  # the paper's triangle, area 40
 
@@ -29,7 +36,7 @@ def register(subparsers) -> None:
     parser.add_argument("--steps", type=positive_int, default=600, help="controller steps")
     parser.add_argument("--spread", type=positive_float, default=10.0,
                         help="side of the square the initial positions are drawn from")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the initial positions")
+    parser.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the initial positions")
     add_json_flag(parser)
     parser.set_defaults(handler=run)
 

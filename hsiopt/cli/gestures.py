@@ -115,8 +115,8 @@ def register(subparsers) -> None:
                        help="seconds per gesture with --calibration (3)")
     synth.add_argument("--order", default=",".join(GESTURE_NAMES),
                        help="gesture order with --calibration")
-    synth.add_argument("--seed", type=int, default=0, help="noise and schedule seed (0)")
-    synth.add_argument("--session-seed", type=int, default=0,
+    synth.add_argument("--seed", type=nonnegative_int, default=0, help="noise and schedule seed (0)")
+    synth.add_argument("--session-seed", type=nonnegative_int, default=0,
                        help="session seed: electrode patterns, gains, offsets (0)")
     synth.add_argument("--rotation", type=int, default=0,
                        help="rotate the band by this many electrodes (0)")

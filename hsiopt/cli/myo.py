@@ -72,7 +72,7 @@ def _add_record(myo_subparsers) -> None:
                         help="length to record, s (default: until Ctrl-C; 10 with --synthetic)")
     parser.add_argument("--synthetic", action="store_true",
                         help="record the synthetic armband instead of a real one")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the synthetic armband")
+    parser.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the synthetic armband")
     parser.add_argument("--realtime", action="store_true",
                         help="with --synthetic: pace samples at real time (default: as fast as possible)")
     parser.add_argument("--scan-timeout", type=positive_float, default=10.0,

@@ -9,6 +9,7 @@ from hsiopt.cli._common import (
     add_json_flag,
     emit,
     nonnegative_float,
+    nonnegative_int,
     positive_float,
 )
 
@@ -98,7 +99,7 @@ def register(subparsers) -> None:
     )
     demo.add_argument("--seconds", type=positive_float, default=30.0,
                       help="length of the live session, s (30)")
-    demo.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    demo.add_argument("--seed", type=nonnegative_int, default=0, help="random seed (0)")
     demo.add_argument("--radius", type=positive_float, default=0.15,
                       help="pentagon circumradius, m (0.15)")
     demo.add_argument("--speed", type=positive_float, default=0.2, help="tracing speed, m/s (0.2)")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from hsiopt.cli._common import add_json_flag, emit
+from hsiopt.cli._common import add_json_flag, emit, nonnegative_int
 
 
 def register(subparsers) -> None:
@@ -18,7 +18,7 @@ def register(subparsers) -> None:
         ),
     )
     parser.add_argument("--out", default="paper_figs", help="output folder (default: paper_figs)")
-    parser.add_argument("--seed", type=int, default=0, help="seed passed to every study")
+    parser.add_argument("--seed", type=nonnegative_int, default=0, help="seed passed to every study")
     parser.add_argument("--quick", action="store_true", help="small, fast versions of every study")
     parser.add_argument("--only", default=None, help="comma-separated study names to run")
     parser.add_argument("--paper-only", action="store_true", help="only the paper's figures")

@@ -42,7 +42,7 @@ def register(subparsers) -> None:
                         help="number of controller steps")
     start = parser.add_mutually_exclusive_group()
     start.add_argument("--initial", metavar="P0.csv", help="initial positions, one row per agent")
-    parser.add_argument("--seed", type=int, default=0,
+    parser.add_argument("--seed", type=nonnegative_int, default=0,
                         help="seed of the random start (default 0; ignored with --initial)")
     start.add_argument("--spread", type=positive_float, default=None, metavar="X",
                        help="side of the square (centred on the centroid) the random start is "
