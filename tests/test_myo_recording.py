@@ -248,7 +248,11 @@ def test_detect_gaps_against_a_direct_definition():
     t = np.concatenate([[0.0], np.cumsum(steps)]) / 200.0
     gaps = detect_gaps(t, 200.0, gap_factor=3.0)
     expected = [(t[i], t[i + 1], steps[i] - 1) for i in range(500) if steps[i] > 3]
-    assert [(g.start, g.end, g.missing_samples) for g in gaps] == pytest.approx(expected)
+    assert len(gaps) == len(expected)
+    for gap, (start, end, missing) in zip(gaps, expected):
+        assert gap.start == pytest.approx(start)
+        assert gap.end == pytest.approx(end)
+        assert gap.missing_samples == missing
 
 
 def test_replay_as_fast_as_possible_and_paced(tmp_path):
