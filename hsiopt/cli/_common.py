@@ -93,6 +93,37 @@ def nonnegative_int(text: str) -> int:
     return value
 
 
+def check_output_path(output, inputs=(), option: str = "--out") -> None:
+    """Refuse an output path before any work is done, so no input and no result is lost.
+
+    Raises :class:`hsiopt.errors.InputError` if ``output`` is an existing directory, its folder
+    does not exist, or it names the same file as one of ``inputs`` (writing would destroy it).
+    """
+    import os
+    from pathlib import Path
+
+    from hsiopt.errors import InputError
+
+    out = Path(output)
+    if out.is_dir():
+        raise InputError(f"{option} {str(out)!r} is a directory, not a file")
+    folder = out.parent
+    if not folder.is_dir():
+        raise InputError(f"{option} {str(out)!r}: folder {str(folder)!r} does not exist")
+    if not out.exists():
+        return
+    for source in inputs:
+        if source is None:
+            continue
+        try:
+            same = os.path.samefile(out, source)
+        except OSError:
+            continue
+        if same:
+            raise InputError(f"{option} {str(out)!r} is the input file {str(source)!r}; "
+                             "refusing to overwrite it")
+
+
 def report_error(args: argparse.Namespace, exc: BaseException) -> int:
     """Print one line for ``exc`` on stderr and return the exit status.
 

@@ -47,9 +47,12 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hsiopt.cli._common import check_output_path
     from hsiopt.hid.formation import fill_polygon
     from hsiopt.io import parse_polygon, read_points_csv, write_points_csv
 
+    if args.out:
+        check_output_path(args.out, [args.polygon_file])
     if args.polygon is not None:
         vertices = parse_polygon(args.polygon)
     else:

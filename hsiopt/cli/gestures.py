@@ -8,6 +8,7 @@ import argparse
 from hsiopt.cli._common import (
     CliParser,
     add_json_flag,
+    check_output_path,
     emit,
     finite_float,
     nonnegative_int,
@@ -164,6 +165,9 @@ def run_train(args: argparse.Namespace) -> int:
     parse_gesture_order(order)
     if not (0.0 < args.self_transition < 1.0):
         raise InputError(f"--self-transition must be in (0, 1), got {args.self_transition}")
+    prefix = str(args.calibration)
+    check_output_path(args.output, [prefix, prefix + "_emg.csv", prefix + "_imu.csv",
+                                    prefix + "_meta.json"], option="--output")
     recording = _read_emg(args.calibration, args.rate)
     seconds = len(recording.emg) / args.rate
     needed = (0.0 if args.start == "auto" else args.start) + len(order) * args.gesture_seconds
@@ -275,6 +279,9 @@ def run_synth(args: argparse.Namespace) -> int:
         synthesize_emg,
     )
 
+    check_output_path(args.output, option="OUT.csv")
+    if args.truth:
+        check_output_path(args.truth, [args.output], option="--truth")
     if args.calibration:
         order = [GESTURES[k] for k in parse_gesture_order(args.order)]
         schedule = calibration_schedule(order, args.gesture_seconds, args.seconds)

@@ -29,10 +29,12 @@ def run(args) -> int:
     from dataclasses import replace
     from pathlib import Path
 
+    from hsiopt.cli._common import check_output_path
     from hsiopt.interpreter import interpret, run_record
     from hsiopt.io import dumps_json
     from hsiopt.scenario import load_scenario
 
+    check_output_path(args.out, [args.scenario])
     scenario = load_scenario(args.scenario)
     if args.planner is not None:
         scenario = replace(scenario, planner=args.planner)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from hsiopt.cli._common import (
     add_json_flag,
+    check_output_path,
     emit,
     nonnegative_int,
     positive_float,
@@ -73,6 +74,8 @@ def run(args) -> int:
         initial_state,
     )
 
+    if args.out:
+        check_output_path(args.out, [args.shape, args.initial])
     offsets = read_points_csv(args.shape, name="shape")
     centroid = parse_pair(args.centroid, name="--centroid")
     goal = FormationGoal(shape=offsets, scale=1.0, theta=0.0, centroid=centroid,
