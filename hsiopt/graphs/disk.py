@@ -141,6 +141,10 @@ class DiskGraph:
         return (sp.identity(self.n_agents, format="csr") - self.metropolis_weights).tocsr()
 
 
+# Same bound as hsiopt.hid.formation.MAX_COORDINATE: squared distances must not overflow.
+MAX_COORDINATE = 1e150
+
+
 def disk_graph(positions, radius: float, rtol: float = 0.0) -> DiskGraph:
     """Build the nu-disk graph: edge (i, j) iff ``||p_i - p_j|| <= radius`` (i != j).
 
@@ -164,7 +168,8 @@ def disk_graph(positions, radius: float, rtol: float = 0.0) -> DiskGraph:
     Raises
     ------
     InputError
-        Positions not finite or not a 2-D array with at least one row; radius not finite and > 0;
+        Positions not finite, beyond :data:`MAX_COORDINATE`, or not a 2-D array with at least one
+        row; radius not finite and > 0;
         rtol negative or not finite.
     """
     points = require_finite(positions, "positions", shape=(None, None))
@@ -182,6 +187,11 @@ def disk_graph(positions, radius: float, rtol: float = 0.0) -> DiskGraph:
         raise InputError(f"communication radius must be finite and > 0, got {radius!r}")
     if not np.isfinite(rtol) or rtol < 0:
         raise InputError(f"rtol must be finite and >= 0, got {rtol!r}")
+    if np.max(np.abs(points)) > MAX_COORDINATE:
+        raise InputError(
+            f"positions exceed the supported coordinate range |x| <= {MAX_COORDINATE:g} "
+            f"(largest magnitude {np.max(np.abs(points)):g}); rescale the units"
+        )
     m = points.shape[0]
     tree = cKDTree(points)
     pairs = tree.query_pairs(radius * (1.0 + rtol), output_type="ndarray")

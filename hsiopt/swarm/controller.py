@@ -47,8 +47,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from hsiopt.errors import DisconnectedGraphError, InputError, SolverError
-from hsiopt.graphs.disk import DiskGraph, disk_graph
+from hsiopt.graphs.disk import MAX_COORDINATE, DiskGraph, disk_graph
 from hsiopt.io import require_finite
+
+#: Largest number of controller steps :func:`execute_goal` runs in one call (fail fast, not for hours).
+MAX_STEPS = 10_000_000
+#: Largest memory (bytes) the kept position frames of one :func:`execute_goal` call may take.
+MAX_FRAME_BYTES = 2 * 1024**3
 
 __all__ = [
     "AgentMessage",
@@ -139,6 +144,10 @@ class FormationGoal:
         centroid = require_finite(self.centroid, "commanded centroid", shape=(2,))
         centroid.setflags(write=False)
         object.__setattr__(self, "centroid", centroid)
+        reach = float(np.max(np.abs(centroid))) + self.scale * float(np.max(np.abs(z)))
+        if not reach <= MAX_COORDINATE:
+            raise InputError(f"formation goal reaches {reach:g}, beyond the supported coordinate "
+                             f"range |x|, |y| <= {MAX_COORDINATE:g}; rescale the units")
 
     @property
     def n_agents(self) -> int:
@@ -595,6 +604,19 @@ def execute_goal(state: SwarmState, goal: FormationGoal, gains: ControllerGains 
         raise InputError(f"on_divergence must be 'raise' or 'stop', got {on_divergence!r}")
     if not state.is_finite():
         raise InputError("swarm state contains NaN or infinite values")
+    largest = max(float(np.max(np.abs(a))) for a in (state.positions, state.velocities,
+                                                       state.centroid_estimates,
+                                                       state.previous_positions))
+    if largest > MAX_COORDINATE:
+        raise InputError(f"swarm state reaches {largest:g}, beyond the supported coordinate range "
+                         f"|x|, |y| <= {MAX_COORDINATE:g}; rescale the units")
+    if steps > MAX_STEPS:
+        raise InputError(f"steps {steps} exceeds the supported maximum {MAX_STEPS} per goal")
+    frame_bytes = (steps // record_every + 2) * state.n_agents * 2 * 8
+    if frame_bytes > MAX_FRAME_BYTES:
+        raise InputError(f"keeping the positions every {record_every} steps for {steps} steps and "
+                         f"{state.n_agents} agents needs {frame_bytes / 1024**3:.1f} GiB "
+                         f"(limit {MAX_FRAME_BYTES / 1024**3:g}); raise record_every")
 
     target = goal.target_positions
     rebuild = isinstance(graph_from, str) and graph_from == "current"
