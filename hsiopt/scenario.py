@@ -63,6 +63,13 @@ _OPTIONAL = {
 }
 _INTENTION_KEYS = ("vertices", "scale", "theta_deg", "centroid")
 
+#: Largest horizon N, number of radii (modes) and magnitude of any position, scale, angle or
+#: weight a scenario may hold: beyond them planning takes hours or its costs overflow.
+MAX_HORIZON = 1000
+MAX_RADII = 100
+MAX_MAGNITUDE = 1e50
+MAX_SCALE_GRID = 10_000
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -175,6 +182,8 @@ def _number(value, where: str, positive: bool = False, nonnegative: bool = False
     value = float(value)
     if not math.isfinite(value):
         raise InputError(f"{where} must be finite, got {value!r}")
+    if abs(value) > MAX_MAGNITUDE:
+        raise InputError(f"{where} must be at most {MAX_MAGNITUDE:g} in magnitude, got {value!r}")
     if positive and value <= 0:
         raise InputError(f"{where} must be > 0, got {value!r}")
     if nonnegative and value < 0:
@@ -182,7 +191,7 @@ def _number(value, where: str, positive: bool = False, nonnegative: bool = False
     return value
 
 
-def _integer(value, where: str, minimum: int) -> int:
+def _integer(value, where: str, minimum: int, maximum: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InputError(f"{where} must be an integer, got {type(value).__name__}")
     if isinstance(value, float) and not (math.isfinite(value) and value.is_integer()):
@@ -190,6 +199,8 @@ def _integer(value, where: str, minimum: int) -> int:
     value = int(value)
     if value < minimum:
         raise InputError(f"{where} must be >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        raise InputError(f"{where} must be <= {maximum}, got {value}")
     return value
 
 
@@ -208,6 +219,8 @@ def _numeric_array(value, where: str) -> np.ndarray:
             raise InputError(f"{path} must be a number, got {type(item).__name__}")
         elif not math.isfinite(float(item)):
             raise InputError(f"{path} must be finite, got {item!r}")
+        elif abs(float(item)) > MAX_MAGNITUDE:
+            raise InputError(f"{path} must be at most {MAX_MAGNITUDE:g} in magnitude, got {item!r}")
 
     check(value, where)
     try:
@@ -236,6 +249,8 @@ def _intention(data, where: str):
         raise PolygonError(f"{where}.vertices: polygon {problem}")
     scale = _number(data["scale"], f"{where}.scale", positive=True)
     theta = math.radians(_number(data["theta_deg"], f"{where}.theta_deg"))
+    if scale * float(np.max(np.abs(vertices))) > MAX_MAGNITUDE:
+        raise InputError(f"{where}: scale x vertices reaches beyond {MAX_MAGNITUDE:g}")
     centroid = _numeric_array(data["centroid"], f"{where}.centroid")
     if centroid.shape != (2,):
         raise InputError(f"{where}.centroid must be [x, y]")
@@ -285,15 +300,18 @@ def _from_dict(data: dict, source: str) -> Scenario:
     if unknown:
         raise InputError(f"unknown key {unknown[0]!r}")
     values = {**_OPTIONAL, **data}
+    from hsiopt.swarm.controller import MAX_STEPS
 
     agents = _integer(values["agents"], "agents", 2)
-    horizon = _integer(values["horizon"], "horizon", 1)
+    horizon = _integer(values["horizon"], "horizon", 1, MAX_HORIZON)
     current = _intention(values["current"], "current")
     desired = _intention(values["desired"], "desired")
 
     radii = values["radii"]
     if not isinstance(radii, list) or not radii:
         raise InputError("radii must be a non-empty list of numbers")
+    if len(radii) > MAX_RADII:
+        raise InputError(f"radii holds {len(radii)} radii, more than the supported {MAX_RADII}")
     radii = np.array([_number(r, f"radii[{i}]", positive=True) for i, r in enumerate(radii)])
     kappa = values["kappa"]
     if not isinstance(kappa, list) or len(kappa) != 3:
@@ -328,7 +346,7 @@ def _from_dict(data: dict, source: str) -> Scenario:
         kappa=kappa,
         alpha=_number(values["alpha"], "alpha", positive=True),
         kp=_number(values["kp"], "kp", nonnegative=True),
-        steps_per_goal=_integer(values["steps_per_goal"], "steps_per_goal", 1),
+        steps_per_goal=_integer(values["steps_per_goal"], "steps_per_goal", 1, MAX_STEPS),
         planner=_choice(values["planner"], "planner", ("sequential", "joint")),
         seed=_integer(values["seed"], "seed", 0),
         record_every=_integer(values["record_every"], "record_every", 1),
@@ -337,7 +355,7 @@ def _from_dict(data: dict, source: str) -> Scenario:
         dslqr_method=_choice(values["dslqr_method"], "dslqr_method",
                              ("exact", "brute", "pruned", "miqp")),
         assignment=_choice(values["assignment"], "assignment", ("distance", "squared")),
-        scale_grid=_integer(values["scale_grid"], "scale_grid", 2),
+        scale_grid=_integer(values["scale_grid"], "scale_grid", 2, MAX_SCALE_GRID),
         description=description,
         source=source,
     )
