@@ -29,6 +29,12 @@ FORMAT_VERSION = 1
 
 _SYM_TOL = 1e-9
 _PSD_TOL = 1e-9
+#: Largest magnitude of a matrix or x0 entry (products and sums of larger ones overflow).
+MAX_ENTRY = 1e150
+#: Largest horizon N, and largest number of matrix entries the per-step stacks may hold
+#: (N x modes x n^2; 2.5e8 entries = 2 GB each for A and Q).
+MAX_HORIZON = 1_000_000
+MAX_STACK_ENTRIES = 250_000_000
 
 
 class ProblemTooLargeError(ProblemError):
@@ -69,6 +75,9 @@ def _as_array(value: Any, name: str) -> np.ndarray:
         raise ProblemError(f"{name} is ragged: rows of different lengths")
     if not np.all(np.isfinite(out)):
         raise ProblemError(f"{name} contains NaN or infinite values")
+    if out.size and np.max(np.abs(out)) > MAX_ENTRY:
+        raise ProblemError(f"{name} has an entry of magnitude {np.max(np.abs(out)):.3g}, beyond the "
+                           f"supported {MAX_ENTRY:g}; rescale the problem")
     return out
 
 
@@ -164,6 +173,9 @@ class SwitchedLQRProblem:
         horizon = int(horizon)
         if horizon < 1:
             raise ProblemError(f"horizon N must be >= 1, got {horizon}")
+        if horizon > MAX_HORIZON:
+            raise ProblemTooLargeError(f"horizon N = {horizon} exceeds the supported maximum "
+                                       f"{MAX_HORIZON}")
         modes = list(modes)
         if not modes:
             raise ProblemError("a switched LQR problem needs at least one mode")
@@ -181,6 +193,10 @@ class SwitchedLQRProblem:
                 f"Qf must be {n}x{n} (x0 has {n} entries), got {'x'.join(map(str, Qf.shape))}"
             )
         _check_psd(Qf, "Qf", definite=False)
+        if horizon * len(modes) * n * n > MAX_STACK_ENTRIES:
+            raise ProblemTooLargeError(
+                f"N = {horizon} steps x {len(modes)} modes x {n}x{n} matrices exceed the supported "
+                f"{MAX_STACK_ENTRIES:.3g} entries per matrix stack")
 
         stacks: dict[str, list[np.ndarray]] = {"A": [], "B": [], "Q": [], "R": []}
         p = None

@@ -24,7 +24,7 @@ from hsiopt.dslqr.riccati import (
     riccati_map,
     sequence_riccati,
 )
-from hsiopt.errors import ProblemError
+from hsiopt.errors import ProblemError, SolverError
 
 METHODS = ("brute", "exact", "pruned", "miqp")
 #: Default limit of ``brute`` (number of mode sequences).
@@ -173,6 +173,10 @@ def riccati_sets(problem: SwitchedLQRProblem, eps: float | None = None, relative
         rhos = [riccati_map(nxt, problem.A[step, i], problem.B[step, i], problem.Q[step, i],
                             problem.R[step, i])[0] for i in range(m)]
         cand = np.concatenate(rhos, axis=0)
+        if not np.isfinite(cand).all():
+            raise SolverError(
+                f"the switched Riccati set at step {step} overflows floating point; the "
+                "problem's matrices are too large for its horizon, rescale them")
         mode = np.repeat(np.arange(m), k)
         parent = np.tile(np.arange(k), m)
         unique = dedupe_matrices(cand)
@@ -258,6 +262,11 @@ def _sequence_from_index(indices: np.ndarray, m: int, N: int) -> np.ndarray:
 
 def _solve_brute(problem, max_sequences):
     m, N = problem.n_modes, problem.horizon
+    if m > 1 and N * np.log10(m) > 18:  # m**N is astronomically large: do not print it
+        raise ProblemTooLargeError(
+            f"brute force would score {m}^{N} (about 10^{N * np.log10(m):.0f}) mode sequences "
+            f"(limit {max_sequences}); use method 'exact' or 'pruned'"
+        )
     total = m**N
     if total > max_sequences:
         raise ProblemTooLargeError(
@@ -269,9 +278,14 @@ def _solve_brute(problem, max_sequences):
     for start in range(0, total, chunk):
         idx = np.arange(start, min(total, start + chunk), dtype=np.int64)
         values = batched_sequence_values(problem, _sequence_from_index(idx, m, N))
+        # overflowed (NaN) or cancelled (negative: the cost is a sum of PSD terms) costs lose
+        values = np.where(np.isfinite(values) & (values >= 0), values, np.inf)
         j = int(np.argmin(values))
         if values[j] < best_value:
             best_value, best_index = float(values[j]), int(idx[j])
+    if best_index < 0:
+        raise SolverError("the cost of every mode sequence overflows floating point; the "
+                          "problem's matrices or x0 are too large for its horizon, rescale them")
     seq = _sequence_from_index(np.array([best_index]), m, N)[0]
     value, controls, states, _ = sequence_riccati(problem, seq)
     return {"value": value, "modes": seq, "controls": controls, "states": states,
@@ -365,6 +379,11 @@ def solve(
         value, controls, states, _ = sequence_riccati(problem, modes)
         info.update(miqp_info)
         info["miqp_objective"] = objective
+    if not (np.isfinite(value) and value >= 0 and np.all(np.isfinite(controls))
+            and np.all(np.isfinite(states))):
+        raise SolverError(
+            f"the {method} solution overflows floating point (cost {float(value):.3g}); the "
+            "problem's matrices or x0 are too large for its horizon, rescale them")
     if gains is None:
         gains = _sequence_gains(problem, modes)
     if certify:
