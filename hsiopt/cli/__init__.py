@@ -9,7 +9,8 @@ Conventions (see ``hsiopt/cli/_common.py``):
 
 - analysis commands take ``--json`` and then print exactly one JSON object on stdout;
 - bad input (:class:`hsiopt.errors.HsioptError`, unreadable files, bad option values) prints one
-  line on stderr naming the problem and exits with status 2, never a traceback.
+  line on stderr naming the problem and exits with status 2, never a traceback;
+- numpy's ``RuntimeWarning`` s (overflow, invalid value) are silenced unless ``HSIOPT_DEBUG`` is set.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import importlib
 import os
 import pkgutil
 import sys
+import warnings
 
 from hsiopt.cli._common import CliParser, report_error
 
@@ -63,6 +65,10 @@ def main(argv: list[str] | None = None) -> int:
         target = getattr(args, "group_parser", parser)
         target.print_help(sys.stderr)
         return 2
+    if not os.environ.get("HSIOPT_DEBUG"):
+        # numpy's overflow/invalid-value warnings are not messages for the user: every result is
+        # checked for NaN/inf and bad input is reported in one line (HSIOPT_DEBUG=1 shows them)
+        warnings.simplefilter("ignore", RuntimeWarning)
     try:
         status = handler(args)
     except KeyboardInterrupt:
