@@ -60,6 +60,18 @@ def nonnegative_float(text: str) -> float:
     return value
 
 
+def positive_at_most(high: float, unit: str = ""):
+    """argparse type factory: a finite number in (0, high] (physical quantities with a sane range)."""
+
+    def parse(text: str) -> float:
+        value = positive_float(text)
+        if value > high:
+            raise argparse.ArgumentTypeError(f"must be <= {high:g}{unit}, got {text!r}")
+        return value
+
+    return parse
+
+
 def finite_float(text: str) -> float:
     """argparse type: a finite number."""
     try:

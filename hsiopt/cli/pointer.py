@@ -10,12 +10,12 @@ from hsiopt.cli._common import (
     emit,
     nonnegative_float,
     nonnegative_int,
-    positive_float,
+    positive_at_most,
 )
 
 
 def _add_decoder_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--r-arm", type=positive_float, default=0.6,
+    parser.add_argument("--r-arm", type=positive_at_most(100.0, " m"), default=0.6,
                         help="armband-to-fingertip distance, m (0.6)")
     parser.add_argument("--center", choices=("first", "zero"), default="first",
                         help="neutral pointing direction: the first IMU sample's (default) or "
@@ -23,13 +23,14 @@ def _add_decoder_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--flip-x", action="store_true",
                         help="mirror the horizontal axis (band worn the other way round)")
     parser.add_argument("--flip-y", action="store_true", help="mirror the vertical axis")
-    parser.add_argument("--orientation-noise", type=positive_float, default=1.0, metavar="DEG",
+    parser.add_argument("--orientation-noise", type=positive_at_most(180.0, " degrees"),
+                        default=1.0, metavar="DEG",
                         help="orientation noise std of the Kalman model, degrees (1)")
-    parser.add_argument("--gyro-noise", type=positive_float, default=1.0, metavar="DPS",
+    parser.add_argument("--gyro-noise", type=positive_at_most(1e5, " deg/s"), default=1.0, metavar="DPS",
                         help="gyro noise std of the Kalman model, deg/s (1)")
-    parser.add_argument("--onset", type=positive_float, default=0.4, metavar="S",
+    parser.add_argument("--onset", type=positive_at_most(3600.0, " s"), default=0.4, metavar="S",
                         help="seconds a gesture must persist to fire (0.4)")
-    parser.add_argument("--release", type=positive_float, default=0.4, metavar="S",
+    parser.add_argument("--release", type=positive_at_most(3600.0, " s"), default=0.4, metavar="S",
                         help="seconds without the gesture before it can fire again (0.4)")
     parser.add_argument("--threshold", type=float, default=None,
                         help="posterior below which a frame counts as rest (none)")
@@ -81,7 +82,7 @@ def register(subparsers) -> None:
     replay.add_argument("model", metavar="MODEL.json", help="model written by 'hsiopt gestures train'")
     replay.add_argument("recording", metavar="RECORDING_PREFIX", help="recording to play")
     _add_decoder_options(replay)
-    replay.add_argument("--speed", type=positive_float, default=1.0,
+    replay.add_argument("--speed", type=positive_at_most(1e6), default=1.0,
                         help="playback speed relative to real time (1.0)")
     replay.add_argument("--no-moves", action="store_true", help="print clicks and scrolls only")
     replay.add_argument("--min-move", type=nonnegative_float, default=0.0, metavar="M",
@@ -97,12 +98,13 @@ def register(subparsers) -> None:
             "user who traces a pentagon (noisy IMU) while making random gestures."
         ),
     )
-    demo.add_argument("--seconds", type=positive_float, default=30.0,
+    demo.add_argument("--seconds", type=positive_at_most(86400.0, " s"), default=30.0,
                       help="length of the live session, s (30)")
     demo.add_argument("--seed", type=nonnegative_int, default=0, help="random seed (0)")
-    demo.add_argument("--radius", type=positive_float, default=0.15,
+    demo.add_argument("--radius", type=positive_at_most(10.0, " m"), default=0.15,
                       help="pentagon circumradius, m (0.15)")
-    demo.add_argument("--speed", type=positive_float, default=0.2, help="tracing speed, m/s (0.2)")
+    demo.add_argument("--speed", type=positive_at_most(100.0, " m/s"), default=0.2,
+                      help="tracing speed, m/s (0.2)")
     demo.add_argument("--save", metavar="DIR", default=None,
                       help="also write DIR/model.json and the live session as recording DIR/live "
                            "(replay it with 'hsiopt pointer decode DIR/model.json DIR/live')")
