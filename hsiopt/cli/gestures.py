@@ -12,6 +12,7 @@ from hsiopt.cli._common import (
     emit,
     finite_float,
     nonnegative_int,
+    positive_at_most,
     positive_float,
 )
 
@@ -109,7 +110,8 @@ def register(subparsers) -> None:
         ),
     )
     synth.add_argument("output", metavar="OUT.csv", help="CSV file to write")
-    synth.add_argument("--seconds", type=positive_float, default=60.0, help="length, s (60)")
+    synth.add_argument("--seconds", type=positive_at_most(36000.0, " s"), default=60.0,
+                       help="length, s (60; at most 10 h)")
     synth.add_argument("--calibration", action="store_true",
                        help="follow the calibration protocol instead of random gestures")
     synth.add_argument("--gesture-seconds", type=positive_float, default=3.0,

@@ -35,6 +35,10 @@ def build_myo_group(subparsers):
     return myo_subparsers
 
 
+#: Longest synthetic recording made as fast as possible (a day: ~1 GB of CSV).
+MAX_SYNTHETIC_SECONDS = 86400.0
+
+
 def register(subparsers) -> None:
     build_myo_group(subparsers)
 
@@ -113,6 +117,9 @@ def run_record(args) -> int:
         from hsiopt.myo.synthetic import SyntheticArmband
 
         seconds = 10.0 if seconds is None else seconds
+        if seconds > MAX_SYNTHETIC_SECONDS and not args.realtime:
+            raise InputError(f"--seconds {seconds:g} with --synthetic (as fast as possible) exceeds "
+                             f"{MAX_SYNTHETIC_SECONDS:g} s; record longer with --realtime")
         source = SyntheticArmband(seed=args.seed, seconds=seconds, realtime=args.realtime)
         metadata = {
             "source": "synthetic",

@@ -83,6 +83,10 @@ def feature_names(features: str, channels: int = EMG_CHANNELS) -> list[str]:
     return [f"{name}_{c}" for name in parse_feature_set(features) for c in range(channels)]
 
 
+#: Largest window or shift, in samples (a week at 200 Hz is 1.2e8).
+MAX_WINDOW_SAMPLES = 1e9
+
+
 @dataclass(frozen=True)
 class FeatureSettings:
     """Windowing and feature set.
@@ -110,6 +114,12 @@ class FeatureSettings:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
                 raise InputError(f"{name} must be a finite number > 0, got {value!r}")
+        for name in ("window_s", "shift_s"):
+            samples = getattr(self, name) * self.rate
+            if not samples <= MAX_WINDOW_SAMPLES:
+                raise InputError(f"{name} = {getattr(self, name)!r} s at {self.rate!r} Hz is "
+                                 f"{samples:.3g} samples, more than the supported "
+                                 f"{MAX_WINDOW_SAMPLES:g}")
         if self.window_samples < 2:
             raise InputError("the window must hold at least 2 samples")
 

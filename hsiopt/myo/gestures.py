@@ -489,6 +489,9 @@ class GestureHMM:
             raise InputError("X must be (k, d) and labels (k,)")
         if not np.all(np.isfinite(X)):
             raise InputError("feature frames contain NaN or infinite values")
+        if X.shape[0] and np.all(np.ptp(X, axis=0) == 0):
+            raise InputError("the calibration carries no signal: every feature is constant "
+                             "(a flat or all-zero EMG recording)")
         d = X.shape[1]
         counts = np.array([(labels == k).sum() for k in range(N_STATES)])
         if counts.min() < 3:

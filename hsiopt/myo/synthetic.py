@@ -345,6 +345,10 @@ def _envelope(items: list[tuple[int, float]], t: np.ndarray, rng: np.random.Gene
     return np.sqrt(power), labels, last
 
 
+#: Largest number of samples :func:`synthesize_emg` renders at once (~10 h at 200 Hz, ~4 GB).
+MAX_SAMPLES = 8_000_000
+
+
 def synthesize_emg(
     schedule: Schedule,
     seed: int | np.random.Generator | None = None,
@@ -402,7 +406,13 @@ def synthesize_emg(
     if session is None:
         session = random_session(rng, rotation=rotation)
     total = sum(d for _, d in items)
-    n = int(round(total * rate))
+    n = total * rate
+    if not n <= MAX_SAMPLES:
+        raise InputError(f"the schedule lasts {total:g} s = {n:.3g} samples at {rate:g} Hz, more "
+                         f"than the supported {MAX_SAMPLES} (synthesize it in parts)")
+    n = int(round(n))
+    if n < 1:
+        raise InputError(f"the schedule lasts {total:g} s, less than one sample at {rate:g} Hz")
     t = np.arange(n) / rate
     if not (np.isfinite(artifact_rate) and artifact_rate >= 0):
         raise InputError(f"artifact_rate must be >= 0, got {artifact_rate!r}")
