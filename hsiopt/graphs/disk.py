@@ -143,6 +143,8 @@ class DiskGraph:
 
 # Same bound as hsiopt.hid.formation.MAX_COORDINATE: squared distances must not overflow.
 MAX_COORDINATE = 1e150
+#: Largest number of edges a nu-disk graph may have (memory of the edge list and matrices).
+MAX_EDGES = 50_000_000
 
 
 def disk_graph(positions, radius: float, rtol: float = 0.0) -> DiskGraph:
@@ -194,6 +196,11 @@ def disk_graph(positions, radius: float, rtol: float = 0.0) -> DiskGraph:
         )
     m = points.shape[0]
     tree = cKDTree(points)
+    if m * (m - 1) // 2 > MAX_EDGES:  # only then can the edge list exhaust memory
+        n_pairs = (int(tree.count_neighbors(tree, radius * (1.0 + rtol))) - m) // 2
+        if n_pairs > MAX_EDGES:
+            raise InputError(f"the nu-disk graph of {m} agents at radius {radius:g} has {n_pairs} "
+                             f"edges, more than the supported {MAX_EDGES}; use a smaller radius")
     pairs = tree.query_pairs(radius * (1.0 + rtol), output_type="ndarray")
     rows = np.concatenate([pairs[:, 0], pairs[:, 1]])
     cols = np.concatenate([pairs[:, 1], pairs[:, 0]])

@@ -233,6 +233,11 @@ class KpScan:
     radii: np.ndarray = field(repr=False)
 
 
+#: Largest number of scan points (each is a spectral-radius computation) and largest gain.
+MAX_SCAN_POINTS = 10_000
+MAX_GAIN = 1e100
+
+
 def kp_stability_scan(graph: DiskGraph, alpha: float, kp_upper: float = 2.0,
                       n_scan: int = 40, tol: float = 1e-5, max_upper: float = 64.0) -> KpScan:
     """Find the k_p for which the controller is stable on ``graph`` (rho < 1).
@@ -245,6 +250,10 @@ def kp_stability_scan(graph: DiskGraph, alpha: float, kp_upper: float = 2.0,
     alpha = _check_gain(alpha, "alpha", positive=True)
     if not (n_scan >= 2 and kp_upper > 0 and tol > 0):
         raise InputError("kp scan needs n_scan >= 2, kp_upper > 0 and tol > 0")
+    if kp_upper > MAX_GAIN:
+        raise InputError(f"kp scan upper end must be at most {MAX_GAIN:g}, got {kp_upper!r}")
+    if n_scan > MAX_SCAN_POINTS:
+        raise InputError(f"kp scan with {n_scan} points exceeds the supported {MAX_SCAN_POINTS}")
     with _blas_limit(graph.n_agents):
         return _kp_scan(graph, alpha, kp_upper, n_scan, tol, max_upper)
 
@@ -270,6 +279,8 @@ def _kp_scan(graph, alpha, kp_upper, n_scan, tol, max_upper) -> KpScan:
     def bisect(lo, hi, lo_stable):
         while hi - lo > tol:
             mid = 0.5 * (lo + hi)
+            if mid in (lo, hi):  # adjacent floats: tol is below the resolution at this k_p
+                break
             if stable(mid) == lo_stable:
                 lo = mid
             else:
@@ -384,4 +395,6 @@ def _check_gain(value, name: str, positive: bool) -> float:
     if not math.isfinite(value) or value < 0 or (positive and value == 0):
         raise InputError(f"gain {name} must be finite and {'> 0' if positive else '>= 0'}, "
                          f"got {value!r}")
+    if value > MAX_GAIN:
+        raise InputError(f"gain {name} must be at most {MAX_GAIN:g}, got {value!r}")
     return value
