@@ -28,6 +28,36 @@ def _is_number(text: str) -> bool:
     return True
 
 
+#: Largest input text file read whole (JSON) and longest CSV line; guards against device files
+#: such as /dev/zero and binary data that never ends a line.
+MAX_TEXT_BYTES = 256 * 1024**2
+MAX_LINE_CHARS = 1024**2
+
+
+def read_text_limited(path: str | os.PathLike, limit: int = MAX_TEXT_BYTES) -> str:
+    """``Path(path).read_text()`` (UTF-8) that refuses files larger than ``limit`` bytes.
+
+    Raises ``OSError`` and ``UnicodeDecodeError`` like ``read_text``, and
+    :class:`FileFormatError` for a file that is too large (or endless, like ``/dev/zero``).
+    """
+    with Path(path).open("rb") as handle:
+        data = handle.read(limit + 1)
+    if len(data) > limit:
+        raise FileFormatError(f"{path}: larger than {limit / 1024**2:g} MiB, not an hsiopt input")
+    return data.decode("utf-8")
+
+
+def _limited_lines(handle, path):
+    while True:
+        line = handle.readline(MAX_LINE_CHARS)
+        if not line:
+            return
+        if len(line) >= MAX_LINE_CHARS and not line.endswith("\n"):
+            raise FileFormatError(f"{path}: a line longer than {MAX_LINE_CHARS} characters; "
+                                  "not a text CSV file")
+        yield line
+
+
 def read_points_csv(path: str | os.PathLike, columns: int = 2, name: str = "points") -> np.ndarray:
     """Read a CSV of points, one per row, with an optional header row.
 
@@ -59,7 +89,7 @@ def read_points_csv(path: str | os.PathLike, columns: int = 2, name: str = "poin
         raise FileFormatError(f"cannot read {name} file {str(path)!r}: {exc.strerror}") from None
     rows: list[list[float]] = []
     with handle:
-        reader = csv.reader(handle)
+        reader = csv.reader(_limited_lines(handle, path))
         seen_data = False
         try:
             for lineno, row in enumerate(reader, start=1):
@@ -171,7 +201,7 @@ def load_json(path: str | os.PathLike, name: str = "JSON") -> Any:
     """Load a JSON file, raising :class:`FileFormatError` with the file name on any failure."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = read_text_limited(path)
     except OSError as exc:
         raise FileFormatError(f"cannot read {name} file {str(path)!r}: {exc.strerror}") from None
     except UnicodeDecodeError:

@@ -364,7 +364,9 @@ def load_problem(path: str | os.PathLike) -> SwitchedLQRProblem:
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        from hsiopt.io import read_text_limited
+
+        text = read_text_limited(path)
     except OSError as exc:
         raise FileFormatError(f"cannot read problem file {str(path)!r}: {exc.strerror}") from None
     except UnicodeDecodeError:

@@ -756,7 +756,9 @@ def load_model(path: str | os.PathLike) -> GestureHMM:
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        from hsiopt.io import read_text_limited
+
+        text = read_text_limited(path)
     except OSError as exc:
         raise FileFormatError(f"cannot read gesture model {str(path)!r}: {exc.strerror}") from None
     except UnicodeDecodeError:
