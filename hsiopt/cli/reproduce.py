@@ -55,8 +55,11 @@ def run(args) -> int:
 
     package = _import_studies(args.studies_dir)
     names = list(package.PAPER_STUDIES if args.paper_only else package.ALL_STUDIES)
-    if args.only:
+    if args.only is not None:
         wanted = [n.strip() for n in args.only.split(",") if n.strip()]
+        if not wanted:
+            raise InputError(f"--only names no study, got {args.only!r}; choose from "
+                             f"{', '.join(package.ALL_STUDIES)}")
         unknown = [n for n in wanted if n not in package.ALL_STUDIES]
         if unknown:
             raise InputError(
