@@ -670,6 +670,18 @@ def tracing_demo(
 
     if not (math.isfinite(seconds) and seconds > 0):
         raise InputError(f"seconds must be > 0, got {seconds!r}")
+    if save_dir is not None:  # refuse before the work, and never overwrite earlier files
+        from pathlib import Path
+
+        from hsiopt.myo.recording import recording_paths
+
+        out = Path(save_dir)
+        if not out.is_dir():
+            raise InputError(f"--save: directory {str(out)!r} does not exist")
+        existing = [p for p in (out / "model.json", *recording_paths(out / "live").values())
+                    if p.exists()]
+        if existing:
+            raise InputError(f"--save: {str(existing[0])!r} exists; choose an empty directory")
     rng = np.random.default_rng(seed)
     seeds = rng.integers(0, 2**31 - 1, size=3)
     calibration = SyntheticArmband(seed=int(seeds[0]), gesture_schedule=calibration_schedule())
@@ -689,8 +701,6 @@ def tracing_demo(
         from hsiopt.myo.recording import Recorder
 
         out = Path(save_dir)
-        if not out.is_dir():
-            raise InputError(f"--save: directory {str(out)!r} does not exist")
         model.save(out / "model.json")
         with Recorder(out / "live", {"source": "synthetic (hsiopt pointer demo)", "seed": int(seed),
                                      "pentagon_radius_m": float(radius), "speed_m_s": float(speed)}) as rec:
