@@ -210,3 +210,5 @@ def load_json(path: str | os.PathLike, name: str = "JSON") -> Any:
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise FileFormatError(f"{path}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
+    except RecursionError:
+        raise FileFormatError(f"{path}: JSON nested too deeply") from None

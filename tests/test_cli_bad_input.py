@@ -70,6 +70,7 @@ CASES = {
     "plan-huge-scale": ("plan {d}/scale.json", "current.scale must be at most"),
     "dslqr-horizon": ("dslqr {d}/n_huge.json", "exceeds the supported maximum"),
     "dslqr-brute-count": ("dslqr {d}/n_1e5.json --method brute", "about 10^"),
+    "dslqr-deep-json": ("dslqr {d}/deep.json", "nested too deeply"),
     "dslqr-huge-entry": ("dslqr {d}/q_huge.json", "beyond the supported"),
     "dslqr-overflow": ("dslqr {d}/a_big.json --json", "overflows floating point"),
     "stability-alpha": ("stability --positions {d}/sq.csv --radius 1.5 --alpha 1e308",
@@ -95,6 +96,7 @@ def _write_inputs(d: Path) -> None:
     (d / "tri.csv").write_text("x,y\n0,0\n4,0\n2,3\n")
     (d / "sq.csv").write_text("x,y\n" + "".join(f"{i},{j}\n" for i in range(4) for j in range(4)))
     (d / "huge.csv").write_text("0,0\n1e308,0\n0,1e308\n")
+    (d / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
     (d / "flat.csv").write_text("".join("0,0,0,0,0,0,0,0\n" for _ in range(4000)))
     files = {
         "scenario.json": _scenario(),

@@ -375,6 +375,8 @@ def load_problem(path: str | os.PathLike) -> SwitchedLQRProblem:
         data = json.loads(text, parse_constant=_reject_constant)
     except ValueError as exc:
         raise FileFormatError(f"{path}: invalid JSON ({exc})") from None
+    except RecursionError:
+        raise FileFormatError(f"{path}: JSON nested too deeply") from None
     return SwitchedLQRProblem.from_dict(data, source=str(path))
 
 

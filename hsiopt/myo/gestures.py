@@ -768,6 +768,8 @@ def load_model(path: str | os.PathLike) -> GestureHMM:
     except json.JSONDecodeError as exc:
         raise FileFormatError(f"{path}: not a JSON gesture model ({exc.msg}, line {exc.lineno})") \
             from None
+    except RecursionError:
+        raise FileFormatError(f"{path}: not a JSON gesture model (nested too deeply)") from None
     return GestureHMM.from_dict(data, source=str(path))
 
 
