@@ -66,6 +66,7 @@ _INTENTION_KEYS = ("vertices", "scale", "theta_deg", "centroid")
 #: Largest horizon N, number of radii (modes) and magnitude of any position, scale, angle or
 #: weight a scenario may hold: beyond them planning takes hours or its costs overflow.
 MAX_HORIZON = 1000
+MAX_SCENARIO_AGENTS = 10_000  # planning 2000 agents takes ~1 min, 20000 more than 5 min
 MAX_RADII = 100
 MAX_MAGNITUDE = 1e50
 MAX_SCALE_GRID = 10_000
@@ -302,7 +303,7 @@ def _from_dict(data: dict, source: str) -> Scenario:
     values = {**_OPTIONAL, **data}
     from hsiopt.swarm.controller import MAX_STEPS
 
-    agents = _integer(values["agents"], "agents", 2)
+    agents = _integer(values["agents"], "agents", 2, MAX_SCENARIO_AGENTS)
     horizon = _integer(values["horizon"], "horizon", 1, MAX_HORIZON)
     current = _intention(values["current"], "current")
     desired = _intention(values["desired"], "desired")
