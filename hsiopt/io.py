@@ -84,7 +84,7 @@ def read_points_csv(path: str | os.PathLike, columns: int = 2, name: str = "poin
     """
     path = Path(path)
     try:
-        handle = path.open(newline="")
+        handle = path.open(newline="", encoding="utf-8-sig")  # a BOM must not hide row 1
     except OSError as exc:
         raise FileFormatError(f"cannot read {name} file {str(path)!r}: {exc.strerror}") from None
     rows: list[list[float]] = []

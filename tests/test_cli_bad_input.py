@@ -159,3 +159,11 @@ def test_json_output_is_one_strict_object(results, name):
     payload = json.loads(result.stdout, parse_constant=_reject_constant)  # the whole stdout
     assert isinstance(payload, dict)
     assert result.stdout.count("\n") == 1
+
+
+def test_csv_with_byte_order_mark_keeps_its_first_row(tmp_path):
+    from hsiopt.io import read_points_csv
+
+    path = tmp_path / "bom.csv"
+    path.write_bytes(b"\xef\xbb\xbf0,0\n1,0\n0,1\n")
+    assert read_points_csv(path).tolist() == [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]
