@@ -65,7 +65,8 @@ def read_points_csv(path: str | os.PathLike, columns: int = 2, name: str = "poin
     ----------
     path : path-like
         CSV file. Blank lines and lines starting with ``#`` are ignored. The first non-comment row
-        may be a header (any row whose fields are not all numbers).
+        may be a header (a row none of whose fields is a number; a row mixing numbers and text is
+        a malformed data row, not a header, so no data row is silently skipped).
     columns : int
         Required number of numeric columns.
     name : str
@@ -96,7 +97,7 @@ def read_points_csv(path: str | os.PathLike, columns: int = 2, name: str = "poin
                 fields = [f.strip() for f in row]
                 if not fields or all(f == "" for f in fields) or fields[0].startswith("#"):
                     continue
-                if not seen_data and not all(_is_number(f) for f in fields if f != ""):
+                if not seen_data and not any(_is_number(f) for f in fields if f != ""):
                     seen_data = True  # header row
                     continue
                 seen_data = True

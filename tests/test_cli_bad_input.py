@@ -167,3 +167,15 @@ def test_csv_with_byte_order_mark_keeps_its_first_row(tmp_path):
     path = tmp_path / "bom.csv"
     path.write_bytes(b"\xef\xbb\xbf0,0\n1,0\n0,1\n")
     assert read_points_csv(path).tolist() == [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]
+
+
+def test_csv_first_row_mixing_numbers_and_text_is_an_error_not_a_header(tmp_path):
+    from hsiopt.errors import FileFormatError
+    from hsiopt.io import read_points_csv
+
+    path = tmp_path / "typo.csv"
+    path.write_text("0,abc\n1,0\n0,1\n")
+    with pytest.raises(FileFormatError, match="line 1"):
+        read_points_csv(path)
+    path.write_text("x,y\n1,0\n")  # a real header is still skipped
+    assert read_points_csv(path).tolist() == [[1.0, 0.0]]
