@@ -72,6 +72,14 @@ def positive_at_most(high: float, unit: str = ""):
     return parse
 
 
+def sample_rate(text: str) -> float:
+    """argparse type: a sampling rate in Hz, 1 <= rate <= 1e6 (the Myo's EMG is 200 Hz)."""
+    value = positive_float(text)
+    if not 1.0 <= value <= 1e6:
+        raise argparse.ArgumentTypeError(f"must be a rate in 1 .. 1e6 Hz, got {text!r}")
+    return value
+
+
 def finite_float(text: str) -> float:
     """argparse type: a finite number."""
     try:

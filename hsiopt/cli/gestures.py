@@ -14,6 +14,7 @@ from hsiopt.cli._common import (
     nonnegative_int,
     positive_at_most,
     positive_float,
+    sample_rate,
 )
 
 GESTURE_NAMES = ("fist", "spread", "wave_up", "wave_down", "rest")  # = hsiopt.myo.samples.GESTURES
@@ -54,7 +55,7 @@ def register(subparsers) -> None:
                        help="hsiopt recording (prefix or _emg.csv) or a plain 8-column EMG CSV")
     train.add_argument("-o", "--output", required=True, metavar="MODEL.json",
                        help="where to write the model (JSON)")
-    train.add_argument("--rate", type=positive_float, default=200.0, help="EMG rate, Hz (200)")
+    train.add_argument("--rate", type=sample_rate, default=200.0, help="EMG rate, Hz (200)")
     train.add_argument("--gesture-seconds", type=positive_float, default=3.0,
                        help="seconds per gesture in the protocol (3)")
     train.add_argument("--order", default=",".join(GESTURE_NAMES),

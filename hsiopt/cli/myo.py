@@ -12,7 +12,7 @@ from __future__ import annotations
 import importlib
 import pkgutil
 
-from hsiopt.cli._common import add_json_flag, emit, nonnegative_int, positive_float
+from hsiopt.cli._common import add_json_flag, emit, nonnegative_int, positive_float, sample_rate
 
 #: ``myo record --seconds S`` on a live band also stops S + this many wall-clock seconds after the
 #: start, even if the band went silent (out of range and reconnecting).
@@ -228,7 +228,7 @@ def _add_info(myo_subparsers) -> None:
         ),
     )
     parser.add_argument("recording", metavar="RECORDING", help="prefix, _emg.csv file or plain CSV")
-    parser.add_argument("--rate", type=positive_float, default=None,
+    parser.add_argument("--rate", type=sample_rate, default=None,
                         help="EMG rate of a plain CSV, Hz (default 200 or the metadata's)")
     parser.add_argument("--max-gaps", type=nonnegative_int, default=10,
                         help="gaps to list in the text output (default 10)")
