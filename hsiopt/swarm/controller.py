@@ -54,6 +54,9 @@ from hsiopt.io import require_finite
 MAX_STEPS = 10_000_000
 #: Largest memory (bytes) the kept position frames of one :func:`execute_goal` call may take.
 MAX_FRAME_BYTES = 2 * 1024**3
+#: Largest |centroid| / formation extent: beyond it p = c + offsets keeps fewer than ~4 digits
+#: of the shape in double precision.
+MAX_CENTROID_RATIO = 1e12
 
 __all__ = [
     "AgentMessage",
@@ -148,6 +151,11 @@ class FormationGoal:
         if not reach <= MAX_COORDINATE:
             raise InputError(f"formation goal reaches {reach:g}, beyond the supported coordinate "
                              f"range |x|, |y| <= {MAX_COORDINATE:g}; rescale the units")
+        extent = self.scale * float(np.max(np.abs(z)))
+        offset = float(np.max(np.abs(centroid)))
+        if extent > 0 and offset > MAX_CENTROID_RATIO * extent:
+            raise InputError(f"formation of size {extent:g} around centroid magnitude {offset:g}: "
+                             "the shape is lost to floating-point rounding; move the origin closer")
 
     @property
     def n_agents(self) -> int:
