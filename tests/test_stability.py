@@ -198,3 +198,17 @@ def test_arpack_path_matches_dense(monkeypatch):
     assert np.allclose(sparse, dense, atol=1e-9)
     report = analyze_stability(graph, alpha=0.15, kp=0.03, scan=False)
     assert report.invariant_eigenvalue == pytest.approx(1.0, abs=1e-12)
+
+
+def test_theorem_not_claimed_outside_the_papers_gain_ranges():
+    """alpha = 1.5 gives a positive delta1*delta2/2, but the theorem assumes alpha in (0, 1)."""
+    from hsiopt.graphs.disk import graph_from_edges
+    from hsiopt.swarm.stability import analyze_stability
+
+    graph = graph_from_edges(4, [(0, 1), (1, 2), (2, 3), (3, 0), (0, 2)])
+    report = analyze_stability(graph, alpha=1.5, kp=1e-6, scan=False)
+    assert report.theorem_bound > 1e-6          # the formula alone would say "satisfied"
+    assert not report.theorem_satisfied
+    assert not report.stable                    # and indeed the exact answer is unstable
+    inside = analyze_stability(graph, alpha=0.15, kp=1e-6, scan=False)
+    assert inside.theorem_satisfied and inside.stable

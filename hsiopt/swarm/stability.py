@@ -306,6 +306,16 @@ def _kp_scan(graph, alpha, kp_upper, n_scan, tol, max_upper) -> KpScan:
                   grid=grid_arr, radii=radii_arr)
 
 
+def theorem_hypotheses_hold(alpha: float, kp: float, bound: TheoremBound) -> bool:
+    """True iff Theorem 1 applies: the paper's gain ranges alpha, k_p in (0, 1) (Section "Swarm
+    Controller") and k_p < delta1 delta2 / 2. Connectivity (Assumption 1) is checked by the caller.
+
+    Outside alpha in (0, 1) the theorem says nothing (its Lemma 1 needs the JOR matrix's spectrum in
+    (0, 1]), even where the formula delta1 delta2 / 2 still yields a number.
+    """
+    return bool(0.0 < alpha < 1.0 and 0.0 < kp < 1.0 and kp < bound.bound)
+
+
 # --------------------------------------------------------------------------------- report
 @dataclass(frozen=True)
 class StabilityReport:
@@ -378,7 +388,7 @@ def analyze_stability(graph_or_positions, radius: float | None = None, alpha: fl
         agents=graph.n_agents, edges=graph.n_edges, radius=graph.radius, alpha=alpha, kp=kp,
         lambda2_normalized=bound.lambda2_normalized, lambda2_metropolis=bound.lambda2_metropolis,
         delta1=bound.delta1, delta2=bound.delta2, theorem_bound=bound.bound,
-        theorem_satisfied=bool(kp < bound.bound), spectral_radius=rho,
+        theorem_satisfied=theorem_hypotheses_hold(alpha, kp, bound), spectral_radius=rho,
         stable=bool(rho < 1.0 - STABILITY_MARGIN),
         kp_max_exact=None if kp_scan is None else kp_scan.kp_max,
         kp_stable_intervals=None if kp_scan is None else kp_scan.intervals,
