@@ -6,7 +6,7 @@ in ``docs/myo.md``.
 
 UUIDs
 -----
-Myo characteristics are 128-bit UUIDs ``d506XXXX-a904-deb9-4748-2c7f4a124842`` where ``XXXX`` is a
+Myo characteristics are 128-bit UUIDs ``d506hhhh-a904-deb9-4748-2c7f4a124842`` where ``hhhh`` is a
 16-bit short id (:func:`myo_uuid`). The ones this toolkit uses:
 
 - control service ``0x0001``: advertised; scanned for.
