@@ -437,7 +437,10 @@ class _GridCounter:
         if inside.any():
             idx = np.flatnonzero(inside)
             points = self._shapely.points(x[idx], y[idx])
-            inside[idx] = ~self._shapely.dwithin(self.ring, points, self.boundary_tol)
+            # GEOS may raise the FPU divide flag on nearly degenerate segments while still giving
+            # the right answer (the tests check every slot with shapely's covers); keep numpy quiet.
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inside[idx] = ~self._shapely.dwithin(self.ring, points, self.boundary_tol)
         return inside
 
     def _rows_near(self, ys: np.ndarray, k0: int, k1: int, h: float, py: float):
