@@ -94,7 +94,7 @@ def time_planning(m: int, repeats: int) -> float:
 
     from hsiopt.scenario import scenario_from_dict
 
-    scenario = scenario_from_dict({**json.loads(SCENARIO.read_text()), "agents": m})
+    scenario = scenario_from_dict({**json.loads(SCENARIO.read_text()), "n_agents": m})
     return best_time(scenario.plan, repeats, budget=0.0)
 
 

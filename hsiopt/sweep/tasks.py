@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from hsiopt.errors import InputError
+from hsiopt.errors import FileFormatError, InputError
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,8 @@ class Task:
 #: The tasks a sweep can run.
 TASKS = {
     "stability": Task("stability", files={"positions": "csv"}),
-    "simulate": Task("simulate", files={"shape": "csv", "initial": "csv"}, seed_option="seed"),
+    "simulate": Task("simulate", files={"slots": "csv", "shape": "csv", "initial": "csv"},
+                     seed_option="seed"),
     "plan": Task("plan", files={"scenario": "json"}, seed_option="scenario.seed",
                  validator="hsiopt.scenario:scenario_from_dict"),
     "run": Task("run", files={"scenario": "json"}, seed_option="scenario.seed", output="out",
@@ -91,12 +92,19 @@ def command_parser(task: str):
 
 
 def parameters(task: str) -> dict:
-    """The sweepable options of ``task``: name -> argparse action (positionals included)."""
+    """The sweepable options of ``task``: name -> argparse action (positionals included).
+
+    An option is named by its ``dest`` (the glossary's name, ``n_agents``) or by any of its long
+    spellings (``agents`` for ``--agents``, the name before 0.2), so older sweep files still run.
+    """
     actions = {}
     for action in command_parser(task)._actions:
         if action.dest in _NOT_PARAMETERS or action.dest.startswith("_"):
             continue
         actions[action.dest] = action
+        for flag in action.option_strings:
+            if flag.startswith("--"):
+                actions.setdefault(flag[2:].replace("-", "_"), action)
     return actions
 
 
@@ -123,7 +131,7 @@ def resolve_inputs(task: str, options: dict, folder, source: str = "sweep") -> d
 
     A string is a path relative to ``folder``; a list of rows (CSV) or an object (JSON) is inline.
     """
-    from hsiopt.io import load_json, read_text_limited
+    from hsiopt.io import load_json, read_text_file
 
     out = dict(options)
     for name, kind in TASKS[task].files.items():
@@ -136,10 +144,9 @@ def resolve_inputs(task: str, options: dict, folder, source: str = "sweep") -> d
                 out[name] = load_json(path, name=name)
             else:
                 try:
-                    out[name] = read_text_limited(path)
-                except (OSError, UnicodeDecodeError) as exc:
-                    raise InputError(f"{source}: cannot read {name} file {str(path)!r}: "
-                                     f"{getattr(exc, 'strerror', None) or exc}") from None
+                    out[name] = read_text_file(path, f"{name} file")
+                except FileFormatError as exc:
+                    raise FileFormatError(f"{source}: {exc}") from None
         elif kind == "json" and isinstance(value, dict):
             out[name] = value
         elif kind == "csv" and isinstance(value, list):
@@ -284,7 +291,9 @@ def _argv(task: str, options: dict, paths: dict | None) -> list[str]:
         if not action.option_strings:
             positional.append(str(value))
             continue
-        flag = next((s for s in action.option_strings if s.startswith("--")), action.option_strings[0])
+        spelled = "--" + name.replace("_", "-")
+        flag = spelled if spelled in action.option_strings else next(
+            (s for s in action.option_strings if s.startswith("--")), action.option_strings[0])
         if action.nargs == 0:  # store_true / store_false
             if not isinstance(value, bool):
                 raise InputError(f"{name} is a flag: true or false, got {value!r}")
