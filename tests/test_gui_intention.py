@@ -8,10 +8,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from hsiopt.config import defaults
 from hsiopt.errors import FileFormatError, InputError
-from hsiopt.gui.intention import DESIRED_EXTENT, MAX_SCALE_STEPS, IntentionEditor, IntentionSettings
+from hsiopt.gui.intention import DESIRED_EXTENT, IntentionEditor, IntentionSettings
 from hsiopt.gui.session import SessionRecorder, session_from_dict
 
+MAX_SCALE_STEPS = defaults["limits.max_scale_steps"]
 LIMITS = (-20.0, 140.0, -40.0, 60.0)
 
 

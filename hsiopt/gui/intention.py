@@ -31,15 +31,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hsiopt.config import defaults
 from hsiopt.errors import InputError
 
-__all__ = ["DESIRED_EXTENT", "MAX_SCALE_STEPS", "IntentionEditor", "IntentionSettings"]
+__all__ = ["DESIRED_EXTENT", "IntentionEditor", "IntentionSettings"]
 
 #: Drawn units of the desired-shape panel: (xmin, xmax, ymin, ymax).
 DESIRED_EXTENT = (0.0, 10.0, 0.0, 10.0)
-#: Net scale steps allowed either way (1.1 ** 72 ~ 1e3): beyond it the formation would vanish or
-#: leave the environment by orders of magnitude.
-MAX_SCALE_STEPS = 72
+# Net scale steps allowed either way: ``hs.defaults["limits.max_scale_steps"]`` (72; 1.1 ** 72 ~
+# 1e3): beyond it the formation would vanish or leave the environment by orders of magnitude.
 
 
 @dataclass(frozen=True)
@@ -189,10 +189,11 @@ class IntentionEditor:
         self.theta_steps += _step(step)
 
     def rescale(self, step: int) -> None:
-        """Scroll in the scaling panel: s^d *= scale_step ** step (within MAX_SCALE_STEPS)."""
+        """Scroll in the scaling panel: s^d *= scale_step ** step (within ``limits.max_scale_steps``)."""
         new = self.scale_steps + _step(step)
-        if abs(new) > MAX_SCALE_STEPS:
-            self.messages["scaling"] = f"limit reached ({MAX_SCALE_STEPS} steps either way)"
+        most = defaults["limits.max_scale_steps"]
+        if abs(new) > most:
+            self.messages["scaling"] = f"limit reached ({most} steps either way)"
             return
         self.scale_steps = new
         self.messages["scaling"] = ""

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hsiopt.config import defaults
 from hsiopt.errors import FileFormatError, InputError
 from hsiopt.swarm.controller import ControllerDivergedError, ControllerGains, FormationGoal
 from hsiopt.swarm.transport import SwarmError, SwarmKeys, Transport
@@ -32,8 +33,8 @@ from hsiopt.swarm.transport import payload as wire
 __all__ = ["SWARM_PLAN_FORMAT_VERSION", "Coordinator", "SwarmPlan", "SwarmTrace", "load_swarm_plan"]
 
 SWARM_PLAN_FORMAT_VERSION = 1
-#: Largest (steps + 1) x agents the coordinator records (two float arrays of that many points).
-MAX_RECORDED_POINTS = 50_000_000
+# The largest (steps + 1) x agents the coordinator records (two float arrays of that many points):
+# ``hs.defaults["limits.max_recorded_points"]``.
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,9 +87,9 @@ class SwarmPlan:
         if self.graph not in wire.GRAPH_MODES:
             raise InputError(f"graph must be one of {wire.GRAPH_MODES}, got {self.graph!r}")
         points = (self.horizon * self.steps_per_goal + 1) * m
-        if points > MAX_RECORDED_POINTS:
+        if points > defaults["limits.max_recorded_points"]:
             raise InputError(f"{self.horizon * self.steps_per_goal} steps x {m} agents is more than "
-                             f"the coordinator records ({MAX_RECORDED_POINTS} points)")
+                             f"the coordinator records ({defaults['limits.max_recorded_points']} points)")
 
     @property
     def n_agents(self) -> int:

@@ -50,13 +50,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from hsiopt.config import defaults
 from hsiopt.errors import FileFormatError, InputError
 
 #: Format version of sweep files and of the results table.
 FORMAT_VERSION = 1
 
-#: Largest number of points one sweep may have.
-MAX_POINTS = 1_000_000
+# The most points one sweep may have: ``hs.defaults["limits.max_sweep_points"]`` (10^6).
 
 _KEYS = ("format_version", "description", "task", "base", "grid", "random", "replicates", "seed")
 
@@ -215,7 +215,8 @@ def parse_sweep(data: Any, source: str = "sweep", folder: str | os.PathLike = ".
     if not isinstance(base, dict):
         raise InputError(f"{source}: 'base' must be an object of options")
     seed = _integer(data.get("seed", 0), f"{source}: seed", 0, 2**63 - 1)
-    replicates = _integer(data.get("replicates", 1), f"{source}: replicates", 1, MAX_POINTS)
+    replicates = _integer(data.get("replicates", 1), f"{source}: replicates", 1,
+                          defaults["limits.max_sweep_points"])
     description = data.get("description", "")
     if not isinstance(description, str):
         raise InputError(f"{source}: 'description' must be a string")
@@ -236,8 +237,9 @@ def parse_sweep(data: Any, source: str = "sweep", folder: str | os.PathLike = ".
     spec = SweepSpec(task=task, base=resolve_inputs(task, base, folder, source),
                      base_as_written=base, grid=grid, random=random, replicates=replicates,
                      seed=seed, description=description, source=source, folder=str(folder))
-    if spec.n_points > MAX_POINTS:
-        raise InputError(f"{source}: {spec.n_points} points; at most {MAX_POINTS} per sweep")
+    if spec.n_points > defaults["limits.max_sweep_points"]:
+        raise InputError(f"{source}: {spec.n_points} points; at most "
+                         f"{defaults['limits.max_sweep_points']} per sweep")
     return spec
 
 
@@ -275,7 +277,8 @@ def _parse_grid(grid, source: str) -> dict:
 def _parse_random(random, source: str) -> dict:
     if not isinstance(random, dict):
         raise InputError(f"{source}: 'random' must be an object with 'count' and ranges")
-    count = _integer(random.get("count"), f"{source}: random.count", 1, MAX_POINTS)
+    count = _integer(random.get("count"), f"{source}: random.count", 1,
+                     defaults["limits.max_sweep_points"])
     ranges = {}
     for name, rule in random.items():
         if name == "count":
