@@ -236,13 +236,11 @@ def recording_family(path: str) -> list[str]:
     argument, an hsiopt prefix's _emg/_imu/_meta files, and Myo Connect's sibling IMU files."""
     import os
 
+    from hsiopt.myo.recording_format import recording_paths, recording_prefix
+
     text = str(path)
-    prefix = text
-    for suffix in ("_emg.csv", "_imu.csv", "_meta.json"):
-        if text.endswith(suffix):
-            prefix = text[: -len(suffix)]
-            break
-    out = [text] + [prefix + s for s in ("_emg.csv", "_imu.csv", "_meta.json")]
+    prefix = recording_prefix(text) or text
+    out = [text] + [str(p) for p in recording_paths(prefix).values()]
     folder, name = os.path.split(text)
     if name.startswith("emg-"):
         stem = name[len("emg-"):]

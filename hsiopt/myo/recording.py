@@ -39,6 +39,7 @@ from hsiopt.myo.recording_format import (
     IMU_COLUMNS,
     load_metadata,
     recording_paths,
+    recording_prefix,
 )
 from hsiopt.myo.samples import EMG_RATE_HZ, IMU_RATE_HZ, EmgBlock, Gap, ImuBlock, detect_gaps
 
@@ -172,11 +173,7 @@ def read_recording(
         Gap threshold in sample periods.
     """
     text = str(prefix_or_path)
-    prefix = None
-    for suffix in ("_emg.csv", "_imu.csv", "_meta.json"):
-        if text.endswith(suffix):
-            prefix = text[: -len(suffix)]
-            break
+    prefix = recording_prefix(text)
     if prefix is None:
         if recording_paths(text)["emg"].exists():
             prefix = text

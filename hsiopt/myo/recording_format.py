@@ -29,7 +29,7 @@ from hsiopt.errors import FileFormatError
 from hsiopt.myo.samples import EMG_CHANNELS
 
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "EMG_COLUMNS", "IMU_COLUMNS", "recording_paths",
-           "load_metadata"]
+           "recording_prefix", "load_metadata"]
 
 FORMAT_NAME = "hsiopt.myo.recording"
 FORMAT_VERSION = 1
@@ -48,6 +48,16 @@ def recording_paths(prefix: str | os.PathLike) -> dict[str, Path]:
         "imu": Path(prefix + "_imu.csv"),
         "meta": Path(prefix + "_meta.json"),
     }
+
+
+def recording_prefix(path: str | os.PathLike) -> str | None:
+    """The prefix ``P`` when ``path`` is one of a recording's files (``P_emg.csv``,
+    ``P_imu.csv``, ``P_meta.json``), else None."""
+    text = str(path)
+    for suffix in ("_emg.csv", "_imu.csv", "_meta.json"):
+        if text.endswith(suffix):
+            return text[: -len(suffix)]
+    return None
 
 
 def load_metadata(path: Path) -> dict:
