@@ -79,8 +79,8 @@ _EXPORTS = {
     "interpret": "hsiopt.interpreter",
     "PlanExecution": "hsiopt.interpreter",
     "ExecutionResult": "hsiopt.interpreter",
-    "fit_swarm_shape": "hsiopt.interpreter",
-    "ShapeFit": "hsiopt.interpreter",
+    "fit_swarm_shape": "hsiopt.shape_fit",
+    "ShapeFit": "hsiopt.shape_fit",
     # switched LQR
     "SwitchedLQRProblem": "hsiopt.dslqr.problem",
     "SwitchedLQRSolution": "hsiopt.dslqr.solve",

@@ -40,6 +40,9 @@ docs/safety.md). Unknown keys are errors (they are usually typos).
 One validation: :func:`scenario_from_dict` reads the JSON types (an integer-valued JSON number is
 an integer) and builds a :class:`Scenario`, whose constructor checks every value, so
 ``Scenario(n_agents=-5, alpha=float("nan"), ...)`` in code fails exactly as the same file does.
+
+(About 600 lines: the dataclass, its JSON form and the one set of checks both go through belong
+together; splitting them would make two homes for the rules.)
 """
 
 from __future__ import annotations

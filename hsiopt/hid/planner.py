@@ -41,7 +41,7 @@ the intermediate goals ``V^s = {v^s(l) = (z(l), s(l), theta(l), c(l), mu(l))}``,
 The total cost reported is ``J = J_HID + sum_{l=1}^{N} J_{mu(l)}(l)``, the same formula for both
 planners, so they can be compared directly.
 
-(About 750 lines: the sequential and joint planners share the cost tables and private helpers;
+(About 800 lines: the sequential and joint planners share the cost tables and private helpers;
 the slot assignment is in :mod:`hsiopt.hid.assignment`, the multi-radius costs in
 :mod:`hsiopt.graphs.operating`.)
 """

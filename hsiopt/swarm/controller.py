@@ -39,6 +39,10 @@ compute those aggregates in their own way and agree to rounding error on every s
   matrix products per step (``P @ (p + v)`` and ``(W - I) @ c``) plus a few vector operations;
 - :class:`hsiopt.swarm.agent.AgentController` -- one robot in its own process, from the messages
   its neighbours sent over a transport (Zenoh or in-process).
+
+(About 800 lines: the controller in its stacked and per-agent forms, which must agree step for
+step, share :func:`local_rule`, the goal and the state types and :func:`execute_goal`; the
+separate processes over Zenoh are :mod:`hsiopt.swarm.agent`.)
 """
 
 from __future__ import annotations
