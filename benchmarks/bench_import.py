@@ -6,7 +6,13 @@ command runs ``--rounds`` times in fresh processes, interleaved with the baselin
 the median wall time and the median of the per-round ratios to the baseline. ``--tree DIR``
 times another checkout (e.g. ``main``) in the same run, by putting DIR first on ``sys.path``.
 
-    python benchmarks/bench_import.py [--rounds 21] [--tree /work/main] [--json]
+Bytecode: an installed package imports from cached ``.pyc`` files. The benchmark therefore runs
+with ``PYTHONPYCACHEPREFIX`` pointed at a temporary folder (no checkout is written to) and
+``PYTHONDONTWRITEBYTECODE`` removed, warms the cache with one untimed round, and reports that
+("cached"); ``--no-cache`` times the compile-every-time case instead (what a shell with
+``PYTHONDONTWRITEBYTECODE=1`` sees; it grows with the amount of source imported).
+
+    python benchmarks/bench_import.py [--rounds 21] [--tree ../main] [--no-cache] [--json]
 """
 
 from __future__ import annotations
@@ -37,12 +43,22 @@ def commands(tree: str | None) -> dict[str, list[str]]:
     }
 
 
-def main(rounds: int = 21, trees=(None,)) -> dict:
+def main(rounds: int = 21, trees=(None,), cached: bool = True) -> dict:
+    import tempfile
+
     env = dict(os.environ)
+    cache = tempfile.TemporaryDirectory(prefix="hsiopt-bench-pycache-")
+    if cached:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = cache.name
+    else:
+        env["PYTHONDONTWRITEBYTECODE"] = "1"
     baseline = [sys.executable, "-c", "pass"]
     cmds: dict[str, list[str]] = {}
     for tree in trees:
         cmds.update(commands(tree))
+    for cmd in [baseline, *cmds.values()]:  # warm the bytecode cache (and the page cache)
+        _time(cmd, env)
     times: dict[str, list[float]] = {name: [] for name in ["python -c pass", *cmds]}
     ratios: dict[str, list[float]] = {name: [] for name in cmds}
     for _ in range(rounds):
@@ -52,8 +68,10 @@ def main(rounds: int = 21, trees=(None,)) -> dict:
             t = _time(cmd, env)
             times[name].append(t)
             ratios[name].append(t / base)
+    cache.cleanup()
     return {
         "rounds": rounds,
+        "bytecode": "cached" if cached else "compiled every run",
         "median_ms": {name: 1e3 * statistics.median(v) for name, v in times.items()},
         "median_ratio_to_bare_python": {name: statistics.median(v) for name, v in ratios.items()},
     }
@@ -64,9 +82,11 @@ if __name__ == "__main__":
     parser.add_argument("--rounds", type=int, default=21)
     parser.add_argument("--tree", action="append", default=[],
                         help="also time this checkout (its hsiopt/ first on sys.path)")
+    parser.add_argument("--no-cache", action="store_true",
+                        help="compile every run (PYTHONDONTWRITEBYTECODE=1)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    report = main(args.rounds, trees=[None, *args.tree])
+    report = main(args.rounds, trees=[None, *args.tree], cached=not args.no_cache)
     if args.json:
         print(json.dumps(report))
     else:

@@ -106,28 +106,48 @@ def arg_type(constraint, unit: str = ""):
     return parse
 
 
-def _types():
-    from numbers import Real
+def _lazy_type(constraint_name: str, doc: str):
+    """An argparse type that builds :func:`arg_type` on first use (``--help`` stays fast)."""
+    import functools
 
-    from hsiopt._validation import COUNT, FINITE, NONNEGATIVE, POSITIVE, SEED, Interval
+    @functools.cache
+    def build():
+        from hsiopt import _validation
 
-    return {"positive_float": arg_type(POSITIVE), "nonnegative_float": arg_type(NONNEGATIVE),
-            "finite_float": arg_type(FINITE), "positive_int": arg_type(COUNT),
-            "nonnegative_int": arg_type(SEED), "Interval": Interval, "Real": Real}
+        return arg_type(getattr(_validation, constraint_name))
+
+    def parse(text: str):
+        return build()(text)
+
+    parse.__name__ = "integer" if constraint_name in ("COUNT", "SEED") else "number"
+    parse.__doc__ = doc
+    return parse
 
 
-_T = _types()
-#: argparse types: a finite number > 0, >= 0, any; an integer >= 1, >= 0.
-positive_float = _T["positive_float"]
-nonnegative_float = _T["nonnegative_float"]
-finite_float = _T["finite_float"]
-positive_int = _T["positive_int"]
-nonnegative_int = _T["nonnegative_int"]
+positive_float = _lazy_type("POSITIVE", "argparse type: a finite number > 0.")
+nonnegative_float = _lazy_type("NONNEGATIVE", "argparse type: a finite number >= 0.")
+finite_float = _lazy_type("FINITE", "argparse type: a finite number.")
+positive_int = _lazy_type("COUNT", "argparse type: an integer >= 1.")
+nonnegative_int = _lazy_type("SEED", "argparse type: an integer >= 0.")
 
 
 def positive_at_most(high: float, unit: str = ""):
     """argparse type factory: a finite number in (0, high] (physical quantities with a sane range)."""
-    return arg_type(_T["Interval"](_T["Real"], 0, high, closed="right"), unit)
+    import functools
+
+    @functools.cache
+    def build():
+        from numbers import Real
+
+        from hsiopt._validation import Interval
+
+        return arg_type(Interval(Real, 0, high, closed="right"), unit)
+
+    def parse(text: str):
+        return build()(text)
+
+    parse.__name__ = "number"
+    return parse
 
 
 def add_agents_option(parser: argparse.ArgumentParser, *extra: str, **keywords) -> None:
@@ -140,12 +160,11 @@ def add_agents_option(parser: argparse.ArgumentParser, *extra: str, **keywords) 
 
 def add_gain_options(parser: argparse.ArgumentParser, kp_help: str = "centroid feedback gain") -> None:
     """``--alpha`` and ``--kp``; their defaults are ``hs.defaults`` (read by the library)."""
-    from hsiopt._validation import ALPHA, KP
     from hsiopt.config import defaults
 
-    parser.add_argument("--alpha", type=arg_type(ALPHA), default=None,
+    parser.add_argument("--alpha", type=_lazy_type("ALPHA", "argparse type: a gain alpha."), default=None,
                         help=f"JOR gain alpha (default {defaults['controller.alpha']:g}, the paper's)")
-    parser.add_argument("--kp", type=arg_type(KP), default=None,
+    parser.add_argument("--kp", type=_lazy_type("KP", "argparse type: a gain k_p."), default=None,
                         help=f"{kp_help} k_p (default {defaults['controller.kp']:g}, the paper's)")
 
 
