@@ -60,17 +60,18 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         write_points_csv(args.out, fill.raw_points if args.raw else fill.slots)
     payload = {
-        "agents": fill.n_agents,
-        "spacing": fill.spacing,
         "n_agents": fill.n_agents,
+        "spacing": fill.spacing,
         "slots": fill.slots,
-        "grid_count": fill.grid_count,
-        "points": fill.slots,  # the pre-0.2 keys "agents", "points", "grid_points" are kept
         "offset": fill.offset,
         "area": fill.area,
-        "grid_points": fill.grid_count,
+        "grid_count": fill.grid_count,
         "dropped": fill.dropped,
         "vertices": fill.vertices,
+        # the pre-0.2 keys, kept beside the glossary's names
+        "agents": fill.n_agents,
+        "points": fill.slots,
+        "grid_points": fill.grid_count,
     }
     if args.out:
         payload["out"] = args.out
