@@ -33,26 +33,14 @@ This module imports only the standard library.
 
 from __future__ import annotations
 
-from numbers import Integral, Real
+__all__ = ["defaults", "SOURCES", "DESCRIPTIONS", "set_defaults", "reset_defaults", "get_param",
+           "constraint"]
 
-from hsiopt._validation import COUNT as _COUNT
-from hsiopt._validation import NONNEGATIVE as _NONNEGATIVE
-from hsiopt._validation import POSITIVE as _POSITIVE
-from hsiopt._validation import Interval, Options, check_param
-
-__all__ = ["defaults", "SOURCES", "DESCRIPTIONS", "set_defaults", "reset_defaults", "get_param"]
-
-
-def _kappa(value) -> bool:
-    """three positive finite numbers (kappa1, kappa2, kappa3)"""
-    return (isinstance(value, (tuple, list)) and len(value) == 3
-            and all(_POSITIVE.is_satisfied_by(k) for k in value))
-
-
-def _weight(value) -> bool:
-    """a positive finite number (a multiple of I)"""
-    return _POSITIVE.is_satisfied_by(value)
-
+# The constraints are written as short tags and built (hsiopt._validation) only when a default is
+# set, so that reading a default -- as ``hsiopt --help`` does -- loads nothing but this table:
+# "positive", "nonnegative", "count" (integer >= 1), "kappa" (three positive numbers), "weight"
+# (a positive multiple of I), "fraction" (in (0, 1]), ("int", low, high), ("options", ...).
+_POSITIVE, _NONNEGATIVE, _COUNT = "positive", "nonnegative", "count"
 
 # key: (value, constraint, source, description)
 _SPEC: dict[str, tuple] = {
@@ -62,27 +50,27 @@ _SPEC: dict[str, tuple] = {
     "controller.steps_per_goal": (150, _COUNT, "hsiopt",
                                   "controller steps T per intermediate goal"),
     "controller.record_every": (10, _COUNT, "hsiopt", "keep positions every this many steps"),
-    "controller.graph_from": ("target", Options("target", "current"), "hsiopt",
+    "controller.graph_from": ("target", ("options", "target", "current"), "hsiopt",
                               "graph of a mode from the target formation or the current positions"),
     # ------------------------------------------------------------------ HID (Problem 3)
-    "hid.Q": (1.0, _weight, "paper", "state weight Q (multiple of I)"),
-    "hid.R": (100.0, _weight, "paper", "input weight R (multiple of I)"),
-    "hid.Qf": (1500.0, _weight, "paper", "terminal weight Q_f (multiple of I)"),
+    "hid.Q": (1.0, "weight", "paper", "state weight Q (multiple of I)"),
+    "hid.R": (100.0, "weight", "paper", "input weight R (multiple of I)"),
+    "hid.Qf": (1500.0, "weight", "paper", "terminal weight Q_f (multiple of I)"),
     # ------------------------------------------------------------------ graph costs
-    "costs.kappa": ((1e6, 0.05, 2e4), _kappa, "paper",
+    "costs.kappa": ((1e6, 0.05, 2e4), "kappa", "paper",
                     "(kappa1, kappa2, kappa3) of J_CON = -kappa1 log det(kappa2 G), J_COM"),
     # ------------------------------------------------------------------ planner
-    "planner.planner": ("sequential", Options("sequential", "joint"), "paper",
+    "planner.planner": ("sequential", ("options", "sequential", "joint"), "paper",
                         "'sequential' (the paper) or 'joint' (scale and modes together, hsiopt)"),
-    "planner.dslqr_method": ("pruned", Options("brute", "exact", "pruned", "miqp"), "hsiopt",
+    "planner.dslqr_method": ("pruned", ("options", "brute", "exact", "pruned", "miqp"), "hsiopt",
                              "DSLQR method of the sequential mode selection"),
-    "planner.assignment": ("squared", Options("distance", "squared"), "hsiopt",
+    "planner.assignment": ("squared", ("options", "distance", "squared"), "hsiopt",
                            "slot assignment metric: squared travel or total travel"),
-    "planner.cost_index": ("target", Options("target", "paper"), "hsiopt",
+    "planner.cost_index": ("target", ("options", "target", "paper"), "hsiopt",
                            "charge a mode on its target goal ('paper': on the goal it leaves)"),
-    "planner.connectivity": ("logdet", Options("logdet", "lambda2", "kirchhoff"), "paper",
+    "planner.connectivity": ("logdet", ("options", "logdet", "lambda2", "kirchhoff"), "paper",
                              "J_CON's connectivity measure ('logdet' is the paper's)"),
-    "planner.scale_grid": (160, Interval(Integral, 2, "limits.max_scale_grid"), "hsiopt",
+    "planner.scale_grid": (160, ("int", 2, "limits.max_scale_grid"), "hsiopt",
                            "scale grid points per step of the joint planner"),
     # ------------------------------------------------------------------ formation fill
     "formation.max_evaluations": (200, _COUNT, "hsiopt",
@@ -151,7 +139,7 @@ _SPEC: dict[str, tuple] = {
     "limits.time_limit_s": (600.0, _NONNEGATIVE, "hsiopt",
                             "longest estimated run time, s (0 = none; HSIOPT_TIME_LIMIT_S "
                             "overrides)"),
-    "limits.memory_fraction": (0.8, Interval(Real, 0, 1, closed="right"), "hsiopt",
+    "limits.memory_fraction": (0.8, "fraction", "hsiopt",
                                "largest share of the available memory an estimate may claim"),
 }
 
@@ -192,7 +180,9 @@ def set_defaults(module: str, **keywords) -> None:
         if key not in _SPEC:
             names = sorted(k.split(".", 1)[1] for k in _SPEC if k.startswith(module + "."))
             raise InputError(f"unknown default {key!r}; {module} has {', '.join(names)}")
-        value = check_param(value, key, _SPEC[key][1])
+        from hsiopt._validation import check_param
+
+        value = check_param(value, key, constraint(key))
         checked[key] = tuple(value) if isinstance(value, list) else value
     defaults.update(checked)
 
@@ -200,6 +190,39 @@ def set_defaults(module: str, **keywords) -> None:
 def reset_defaults() -> None:
     """Restore every default to its initial value."""
     defaults.update({key: spec[0] for key, spec in _SPEC.items()})
+
+
+def constraint(key: str):
+    """The constraint of ``defaults[key]`` (:mod:`hsiopt._validation`), built from its tag."""
+    from numbers import Integral, Real
+
+    from hsiopt import _validation as v
+
+    tag = _SPEC[key][1]
+    if isinstance(tag, tuple):
+        return v.Options(*tag[1:]) if tag[0] == "options" else v.Interval(Integral, *tag[1:])
+    if tag == "kappa":
+        return _kappa
+    if tag == "weight":
+        return _weight
+    if tag == "fraction":
+        return v.Interval(Real, 0, 1, closed="right")
+    return {"positive": v.POSITIVE, "nonnegative": v.NONNEGATIVE, "count": v.COUNT}[tag]
+
+
+def _kappa(value) -> bool:
+    """three positive finite numbers (kappa1, kappa2, kappa3)"""
+    from hsiopt._validation import POSITIVE
+
+    return (isinstance(value, (tuple, list)) and len(value) == 3
+            and all(POSITIVE.is_satisfied_by(k) for k in value))
+
+
+def _weight(value) -> bool:
+    """a positive finite number (a multiple of I)"""
+    from hsiopt._validation import POSITIVE
+
+    return POSITIVE.is_satisfied_by(value)
 
 
 def get_param(module: str, name: str, value=None):

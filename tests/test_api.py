@@ -25,6 +25,13 @@ def test_import_hsiopt_loads_nothing_heavy():
             "'casadi', 'shapely') if m in sys.modules]; print(heavy)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+    # --help reads the defaults for its texts but builds no checks and no numbers grammar
+    code = ("import sys, contextlib, io; sys.argv = ['hsiopt', '--help']\n"
+            "from hsiopt.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit): main()\n"
+            "print([m for m in ('numpy', 'hsiopt._validation', 'hsiopt._text') if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
 
 
 def test_every_public_name_resolves_to_the_module_that_defines_it():
@@ -91,10 +98,10 @@ def test_glossary_defaults_table_is_hsiopt_config():
 
 
 def test_every_default_satisfies_its_own_constraint():
-    from hsiopt.config import _SPEC
+    from hsiopt.config import _SPEC, constraint
 
-    for key, (value, constraint, *_rest) in _SPEC.items():
-        assert check_param(value, key, constraint) == value, key
+    for key, (value, *_rest) in _SPEC.items():
+        assert check_param(value, key, constraint(key)) == value, key
 
 
 def test_set_defaults_changes_the_defaults_everywhere_and_reset_restores_them():

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import argparse
-from numbers import Real
 
-from hsiopt._validation import Interval
 from hsiopt.cli._common import (
     add_command_group,
     add_json_flag,
@@ -21,6 +19,10 @@ from hsiopt.config import defaults
 
 def _replay_speed(text: str):
     """``pointer replay --speed``: x real time, in the range of ``hs.defaults``."""
+    from numbers import Real
+
+    from hsiopt._validation import Interval
+
     return arg_type(Interval(Real, "limits.min_replay_speed", "limits.max_replay_speed"))(text)
 
 
