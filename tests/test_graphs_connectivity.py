@@ -106,8 +106,10 @@ def test_operating_costs_every_path_equals_networkx(monkeypatch, measure, path):
     """Sparse LU, dense LAPACK Cholesky and the complete-graph closed forms give the same costs."""
     if path == "dense":
         monkeypatch.setattr(operating, "DENSE_FRACTION", 0.0)
+        monkeypatch.setattr(operating, "ENVELOPE_FRACTION", 0.0)
     elif path == "sparse":
         monkeypatch.setattr(operating, "DENSE_FRACTION", 2.0)
+        monkeypatch.setattr(operating, "ENVELOPE_FRACTION", 2.0)
     rng = np.random.default_rng(3)
     points = rng.uniform(0, 10, size=(45, 2))
     radii = np.array([1.0, 2.2, 3.5, 6.0, 20.0])  # disconnected, sparse, denser, dense, complete

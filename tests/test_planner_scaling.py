@@ -9,6 +9,7 @@
 """
 
 import math
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -32,7 +33,13 @@ def travel(prev, slots, order, metric):
 
 @pytest.mark.parametrize("metric", ["distance", "squared"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_sparse_assignment_is_the_optimum_on_its_candidate_graph(metric, seed):
+@pytest.mark.parametrize("solver", ["lapmod", "scipy"])
+def test_sparse_assignment_is_the_optimum_on_its_candidate_graph(monkeypatch, metric, seed,
+                                                                 solver):
+    """LAPMOD (lapx) and its fallback, scipy's LAPJVsp, against linear_sum_assignment on the
+    dense cost restricted to the candidate pairs."""
+    if solver == "scipy":
+        monkeypatch.setitem(sys.modules, "lap", None)  # "import lap" raises ImportError
     rng = np.random.default_rng(seed)
     m = 120
     prev = rng.uniform(0, 10, size=(m, 2))

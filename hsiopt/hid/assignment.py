@@ -86,8 +86,9 @@ def assign_slots(previous, slots, metric: str = "squared", method: str = "auto",
         ``"dense"``: the exact optimum over all M! assignments
         (``scipy.optimize.linear_sum_assignment`` on the M x M cost matrix, O(M^3)).
         ``"sparse"``: the exact optimum over the assignments that use only the candidate pairs of
-        :func:`assignment_candidates` (``scipy.sparse.csgraph.min_weight_full_bipartite_matching``
-        on about ``2 candidates M`` pairs). It equals the dense optimum whenever that optimum uses
+        :func:`assignment_candidates` (LAPMOD from ``lapx``, or
+        ``scipy.sparse.csgraph.min_weight_full_bipartite_matching`` without it, on about
+        ``2 candidates M`` pairs). It equals the dense optimum whenever that optimum uses
         only candidate pairs and is unique (the candidate assignments are a subset of all
         assignments that contains it); otherwise it is the best local assignment, at most as far
         from the dense optimum as ``docs/planner.md`` reports. If the solver finds no full
@@ -130,9 +131,6 @@ def _assign_dense(previous, slots, metric) -> np.ndarray:
 
 
 def _assign_sparse(previous, slots, metric, candidates) -> np.ndarray:
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import min_weight_full_bipartite_matching
-
     m = previous.shape[0]
     rows, cols, sorted_match = assignment_candidates(previous, slots, candidates)
     if metric == "squared":
@@ -153,6 +151,35 @@ def _assign_sparse(previous, slots, metric, candidates) -> np.ndarray:
         length = float(np.hypot(*shift))
         if length > 0:
             weight = np.maximum(weight + difference @ (shift / length), 0.0)
+    return _solve_on_candidates(m, rows, cols, weight, sorted_match)
+
+
+def _solve_on_candidates(m, rows, cols, weight, sorted_match) -> np.ndarray:
+    """Minimum-weight perfect matching on the candidate pairs: ``order[agent] = slot``.
+
+    LAPMOD (Jonker & Volgenant's shortest augmenting path for sparse costs, package ``lapx``),
+    exact on its float64 weights: 1.6-2.0 s per step at M = 10 000 against 5.3-6.5 s for
+    ``scipy.sparse.csgraph.min_weight_full_bipartite_matching`` (LAPJVsp) on the same candidate
+    graph, with the same assignment (``benchmarks/bench_planner.py``). scipy's solver is the
+    fallback when ``lapx`` is not installed; both return the optimum, so they differ only where
+    the optimum is not unique.
+    """
+    import scipy.sparse as sp
+
+    try:
+        from lap import lapmod
+    except ImportError:
+        lapmod = None
+    if lapmod is not None:
+        graph = sp.csr_matrix((weight, (rows, cols)), shape=(m, m))
+        graph.sort_indices()
+        slot_of, _ = lapmod(m, graph.data, graph.indptr.astype(np.int64),
+                            graph.indices.astype(np.int64), return_cost=False)
+        order = np.asarray(slot_of, dtype=int)
+        if np.array_equal(np.sort(order), np.arange(m)):
+            return order
+    from scipy.sparse.csgraph import min_weight_full_bipartite_matching
+
     # explicit zeros are dropped by the solver; the smallest positive double keeps the pair
     weight = np.maximum(weight, np.finfo(float).tiny)
     # Columns renumbered so that the included perfect matching is the diagonal: scipy 1.17's
