@@ -11,6 +11,7 @@ and how far the sparse optimum is from the dense one), the dense LAPACK J_CON ag
 dense graph, and the DSLQR mode-selection methods against the per-step argmin (issue 3).
 
     python -m benchmarks.bench_planner [--agents 50,1500,10000] [--repeats 3] [--skip-parts]
+                                       [--baseline ../main]
 """
 
 from __future__ import annotations
@@ -38,36 +39,51 @@ def _best_of(fn, repeat, *args, **kwargs):
     return best, out
 
 
-def _plan_process(agents: int, folder: str) -> float:
+def _plan_process(agents: int, folder: str, root: Path = ROOT) -> float:
+    """Wall time of one ``python -m hsiopt plan --json`` in ``root`` (its ``hsiopt`` is imported:
+    ``-m`` puts the working directory first on the path)."""
     data = json.loads((ROOT / "examples" / "scenario_paper.json").read_text())
-    data["agents"] = agents
+    data["n_agents"] = agents
     path = Path(folder) / f"scenario_{agents}.json"
     path.write_text(json.dumps(data))
     start = time.perf_counter()
     subprocess.run([sys.executable, "-m", "hsiopt", "plan", str(path), "--json"], check=True,
-                   stdout=subprocess.DEVNULL, cwd=ROOT)
+                   stdout=subprocess.DEVNULL, cwd=root)
     return time.perf_counter() - start
 
 
-def whole_process(agents_list, repeats: int) -> None:
-    """Best-of-``repeats`` wall time of ``hsiopt plan`` per M, interleaved so load hits all alike."""
-    times = {m: [] for m in agents_list}
+def whole_process(agents_list, repeats: int, baseline: Path | None = None) -> None:
+    """Best-of-``repeats`` wall time of ``hsiopt plan`` per M, interleaved so load hits all alike;
+    with ``baseline`` (another checkout, e.g. of main) the same plan there, right after each."""
+    roots = {"this": ROOT} if baseline is None else {"this": ROOT, "baseline": baseline}
+    times = {(name, m): [] for name in roots for m in agents_list}
+    loads = []
     with tempfile.TemporaryDirectory() as folder:
         for _ in range(repeats):
             for m in agents_list:
-                times[m].append(_plan_process(m, folder))
-    base = min(times[agents_list[0]])
-    for m in agents_list:
-        best = min(times[m])
-        print(f"hsiopt plan, M = {m:6d}: best {best:7.2f} s of {len(times[m])} "
-              f"(all: {', '.join(f'{t:.2f}' for t in times[m])}), {best / base:5.2f}x M = "
-              f"{agents_list[0]}")
-    if 1500 in times:
-        ratio = min(times[1500]) / base
+                for name, root in roots.items():
+                    loads.append(os.getloadavg()[0])
+                    times[name, m].append(_plan_process(m, folder, root))
+    loads.append(os.getloadavg()[0])
+    print(f"load average during the runs: {min(loads):.1f}-{max(loads):.1f} "
+          f"on {os.cpu_count()} CPUs")
+    for name in roots:
+        base = min(times[name, agents_list[0]])
+        for m in agents_list:
+            best = min(times[name, m])
+            extra = ""
+            if name == "this" and baseline is not None:
+                extra = f", baseline / this {min(times['baseline', m]) / best:5.2f}x"
+            print(f"{name:8s} hsiopt plan, M = {m:6d}: best {best:7.2f} s of {len(times[name, m])} "
+                  f"(all: {', '.join(f'{t:.2f}' for t in times[name, m])}), {best / base:5.2f}x "
+                  f"M = {agents_list[0]}{extra}")
+    mine = {m: min(times["this", m]) for m in agents_list}
+    if 1500 in mine:
+        ratio = mine[1500] / mine[agents_list[0]]
         print(f"target M = 1500 within 5x M = {agents_list[0]}: {ratio:.2f}x -> "
               f"{'met' if ratio <= 5 else 'NOT met'}")
-    if 10_000 in times:
-        best = min(times[10_000])
+    if 10_000 in mine:
+        best = mine[10_000]
         print(f"target M = 10000 within 120 s: {best:.1f} s -> {'met' if best <= 120 else 'NOT met'}")
 
 
@@ -87,7 +103,7 @@ def parts() -> None:
     from hsiopt.scenario import load_scenario, scenario_from_dict
 
     data = load_scenario(ROOT / "examples" / "scenario_paper.json").to_dict()
-    data["agents"] = 1500
+    data["n_agents"] = 1500
     case = scenario_from_dict(data)
     _, hid, _ = _hid_with_valid_shapes(case.current, case.desired, case.horizon, 1.0, 100.0,
                                        1500.0, None, None, "riccati")
@@ -129,10 +145,10 @@ def main(argv=None) -> None:
     parser.add_argument("--agents", default="50,1500,10000")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--skip-parts", action="store_true")
+    parser.add_argument("--baseline", type=Path, default=None,
+                        help="another checkout (e.g. of main) to time the same plans in")
     args = parser.parse_args(argv)
-    load = os.getloadavg()[0]
-    print(f"load average {load:.1f} on {os.cpu_count()} CPUs")
-    whole_process([int(m) for m in args.agents.split(",")], args.repeats)
+    whole_process([int(m) for m in args.agents.split(",")], args.repeats, args.baseline)
     if not args.skip_parts:
         parts()
 
