@@ -157,6 +157,16 @@ def logdet_G_dense(graph) -> float:
     return float(logdet) if sign > 0 else -math.inf
 
 
+def machine_is_busy() -> bool:
+    """Whether the 1-minute load average is at least the number of CPUs (False if unknown)."""
+    import os
+
+    try:
+        return os.getloadavg()[0] >= (os.cpu_count() or 1)
+    except OSError:
+        return False
+
+
 def busy_machine_blas_limit():
     """Single-threaded BLAS while the machine is already busy (load average >= number of CPUs).
 
@@ -167,13 +177,8 @@ def busy_machine_blas_limit():
     with hmmlearn's scikit-learn); otherwise does nothing.
     """
     import contextlib
-    import os
 
-    try:
-        busy = os.getloadavg()[0] >= (os.cpu_count() or 1)
-    except OSError:
-        busy = False
-    if not busy:
+    if not machine_is_busy():
         return contextlib.nullcontext()
     try:
         from threadpoolctl import threadpool_limits

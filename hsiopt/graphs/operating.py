@@ -38,6 +38,7 @@ from hsiopt.graphs.costs import (
     connectivity_cost_from_measure,
     connectivity_measure,
     grounded_cholesky_terms,
+    machine_is_busy,
 )
 
 __all__ = ["DENSE_AGENTS", "DENSE_FRACTION", "ENVELOPE_FRACTION", "dense_log_tau", "operating_costs",
@@ -172,7 +173,7 @@ def _dense_measure(squared: np.ndarray, nu: float, measure: str) -> tuple[float,
     m = squared.shape[0]
     adjacency = squared <= nu * nu
     np.fill_diagonal(adjacency, False)
-    degrees = adjacency.sum(axis=1).astype(float)
+    degrees = np.count_nonzero(adjacency, axis=1).astype(float)
     edges = int(degrees.sum()) // 2
     if not _connected_dense(adjacency, degrees):
         return -math.inf, edges
@@ -234,10 +235,12 @@ def _connected_dense(adjacency: np.ndarray, degrees: np.ndarray) -> bool:
 #: Columns per block of :func:`_envelope_cholesky_logdet` (one LAPACK ``dpotrf`` and one
 #: triangular solve per block, the trailing update in tiles of this width).
 ENVELOPE_BLOCK = 256
-#: Time per operation of the envelope factorization relative to LAPACK's dense Cholesky (both
-#: single-threaded; measured 2.1-2.9 at M = 10 000 on the paper's formations, 4-20 % of the
-#: pairs linked): ``dense_log_tau`` takes the envelope when its operations times this are fewer.
-ENVELOPE_COST = 2.5
+#: Time per operation of the envelope factorization (one BLAS thread) relative to LAPACK's dense
+#: Cholesky on one thread: 1.8-2.1 at M = 10 000 on the paper's formations (4-50 % of the pairs
+#: linked). ``dense_log_tau`` takes the envelope when its operations times this, times the BLAS
+#: threads the dense Cholesky would use, are fewer (2 threads made the dense one 1.9x faster, the
+#: envelope 1.2-2x slower, at a load average of 1 on 2 cores).
+ENVELOPE_COST = 2.0
 #: log tau methods of :func:`dense_log_tau`.
 LOG_TAU_METHODS = ("auto", "dense", "envelope", "complement")
 
@@ -307,7 +310,8 @@ def dense_log_tau(adjacency: np.ndarray, degrees: np.ndarray,
     last_row = _last_rows(first)
     if method == "auto":
         work = {"dense": n ** 3 / 3.0, "complement": missing.size ** 3 / 3.0,
-                "envelope": ENVELOPE_COST * float(np.sum((last_row - np.arange(n)) ** 2.0))}
+                "envelope": ENVELOPE_COST * _dense_blas_threads()
+                * float(np.sum((last_row - np.arange(n)) ** 2.0))}
         method = min(work, key=work.get)
     if method == "complement":
         return _complement_log_tau(adjacency, degrees, missing), method
@@ -400,6 +404,24 @@ def _envelope_cholesky_logdet(a: np.ndarray, first: np.ndarray,
                 k1 = min(k0 + block, end)
                 a[k0:end, k0:k1] -= panel[k0 - j1:] @ panel[k0 - j1:k1 - j1].T
     return logdet
+
+
+def _dense_blas_threads() -> int:
+    """BLAS threads of a dense LAPACK call here: 1 on a busy machine (busy_machine_blas_limit),
+    else OpenBLAS's default, ``OPENBLAS_NUM_THREADS`` or ``OMP_NUM_THREADS`` or the usable CPUs
+    (read from the environment: asking threadpoolctl costs 0.3 s per process)."""
+    import os
+
+    if machine_is_busy():
+        return 1
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+        value = os.environ.get(name, "")
+        if value.isdigit() and int(value) > 0:
+            return int(value)
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
 
 
 def _single_blas_thread():
