@@ -8,7 +8,9 @@ Targets (issue 9, item 9), on ``examples/scenario_paper.json`` with ``agents`` c
 
 Also reported (no target): the sparse slot assignment against the dense one at M = 1500 (time,
 and how far the sparse optimum is from the dense one), the dense LAPACK J_CON against SuperLU on a
-dense graph, and the DSLQR mode-selection methods against the per-step argmin (issue 3).
+dense graph, the DSLQR mode-selection methods against the per-step argmin (issue 3), and at
+M = 10 000 each dense graph's log tau (complement / envelope) against LAPACK's dense Cholesky and
+LAPMOD against scipy's sparse assignment.
 
     python -m benchmarks.bench_planner [--agents 50,1500,10000] [--repeats 3] [--skip-parts]
                                        [--baseline ../main]
@@ -140,6 +142,70 @@ def parts() -> None:
               f"{np.array_equal(modes, base)}")
 
 
+def parts_10000(steps=(1, 3, 5, 8)) -> None:
+    """M = 10 000, the paper's formations: each dense graph's log tau by the method
+    ``dense_log_tau`` chooses against LAPACK's dense Cholesky, and one slot assignment by LAPMOD
+    against scipy's LAPJVsp, same run. Costs do not depend on the agents' order, so the fills
+    are used unassigned."""
+    from scipy.spatial.distance import cdist
+
+    import hsiopt.graphs.operating as operating
+    from hsiopt.geometry import formation_positions
+    from hsiopt.hid.formation import fill_polygon
+    from hsiopt.hid.planner import _hid_with_valid_shapes, assign_slots
+    from hsiopt.scenario import load_scenario
+
+    case = load_scenario(ROOT / "examples" / "scenario_paper.json")
+    _, hid, _ = _hid_with_valid_shapes(case.current, case.desired, case.horizon, 1.0, 100.0,
+                                       1500.0, None, None, "riccati")
+    worlds = {}
+    for l in sorted(set(steps) | {2, 3}):
+        state = hid.states[l]
+        fill = fill_polygon(state.vertices, 10_000)
+        z = np.asarray(fill.slots, dtype=float) + np.asarray(fill.offset, dtype=float)
+        z -= z.mean(axis=0)
+        worlds[l] = formation_positions(z, state.scale, state.theta, state.centroid)
+        if l not in steps:
+            continue
+        points = z * state.scale
+        ordered = points[operating.principal_order(points)]
+        squared = cdist(ordered, ordered, "sqeuclidean")
+        for nu in case.radii:
+            adjacency = squared <= nu * nu
+            np.fill_diagonal(adjacency, False)
+            degrees = np.count_nonzero(adjacency, axis=1).astype(float)
+            density = degrees.sum() / (10_000 * 9_999)
+            if density < operating.ENVELOPE_FRACTION or density == 1.0:
+                continue
+            start = time.perf_counter()
+            chosen, method = operating.dense_log_tau(adjacency, degrees)
+            t_chosen = time.perf_counter() - start
+            start = time.perf_counter()
+            dense, _ = operating.dense_log_tau(adjacency, degrees, "dense")
+            t_dense = time.perf_counter() - start
+            print(f"log tau, M = 10000, l = {l}, nu = {nu:g} ({density:.1%} of the pairs): "
+                  f"{method} {t_chosen:.2f} s, dense LAPACK {t_dense:.2f} s "
+                  f"({t_dense / t_chosen:.1f}x), relative difference "
+                  f"{abs(chosen - dense) / abs(dense):.1e} (load {os.getloadavg()[0]:.1f})")
+    prev, slots = worlds[2], worlds[3]
+    start = time.perf_counter()
+    fast = assign_slots(prev, slots)
+    t_fast = time.perf_counter() - start
+    saved = sys.modules.get("lap")
+    sys.modules["lap"] = None  # the scipy fallback
+    try:
+        start = time.perf_counter()
+        slow = assign_slots(prev, slots)
+        t_slow = time.perf_counter() - start
+    finally:
+        sys.modules.pop("lap")
+        if saved is not None:
+            sys.modules["lap"] = saved
+    print(f"slot assignment l = 2 -> 3, M = 10000: LAPMOD {t_fast:.2f} s, scipy LAPJVsp "
+          f"{t_slow:.2f} s ({t_slow / t_fast:.1f}x), same assignment: "
+          f"{np.array_equal(fast, slow)}")
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_planner")
     parser.add_argument("--agents", default="50,1500,10000")
@@ -151,6 +217,7 @@ def main(argv=None) -> None:
     whole_process([int(m) for m in args.agents.split(",")], args.repeats, args.baseline)
     if not args.skip_parts:
         parts()
+        parts_10000()
 
 
 if __name__ == "__main__":
