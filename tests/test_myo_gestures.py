@@ -298,17 +298,20 @@ def test_training_runs_blas_single_threaded_and_unchanged(monkeypatch, calibrati
 
 def test_baum_welch_kept_exactly_when_it_helps_the_heldout_folds():
     """Baum-Welch is a candidate scored on held-out repetitions like any other: it is used iff
-    its held-out accuracy beats the best supervised candidate (here on calibrations that follow
-    the cues and that lag them by 0.7 s)."""
+    its held-out accuracy beats the chosen supervised candidate, fitted with the same settings
+    (here on calibrations that follow the cues and that lag them by 0.7 s)."""
     session = random_session(0)
     for lag in (0.0, 0.7):
         schedule = ([("rest", lag)] if lag else []) + calibration_schedule()
         _, emg, _ = synthesize_emg(schedule, seed=1, session=session)
         m = GestureHMM().fit_calibration(emg)
         candidates = m.training_["selection"]["candidates"]
-        supervised = max(c["heldout_accuracy"] for c in candidates if not c["baum_welch"])
-        bw = [c["heldout_accuracy"] for c in candidates if c["baum_welch"]]
-        assert len(bw) == 1
+        bw_candidate = [c for c in candidates if c["baum_welch"]]
+        assert len(bw_candidate) == 1
+        keys = ("covariance_type", "shrinkage", "self_transition", "emission_weight")
+        supervised = next(c["heldout_accuracy"] for c in candidates if not c["baum_welch"]
+                          and all(c[k] == bw_candidate[0][k] for k in keys))
+        bw = [bw_candidate[0]["heldout_accuracy"]]
         assert m.training_["baum_welch_used"] == (bw[0] > supervised)
         assert m.training_["selection"]["heldout_accuracy"] == max(supervised, bw[0])
 
@@ -373,6 +376,14 @@ def test_save_load_roundtrip(model, tmp_path, session):
     np.testing.assert_array_equal(a.posterior, b.posterior)
 
 
+def _negative_variance(covars):
+    """First variance -100 in every state, so a tied covariance stays tied: covars[k][0][0]
+    (full/tied) or covars[k][0] (diagonal)."""
+    for state in covars:
+        row = state[0] if isinstance(state[0], list) else state
+        row[0] = -100.0
+
+
 @pytest.mark.parametrize("damage,message", [
     (lambda d: d.update(format="something-else"), "format"),
     (lambda d: d.update(format_version=99), "format_version"),
@@ -381,7 +392,7 @@ def test_save_load_roundtrip(model, tmp_path, session):
     (lambda d: d["transmat"][0].__setitem__(0, 5.0), "sum to 1"),
     (lambda d: d.update(gestures=["a", "b", "c", "d", "e"]), "gestures"),
     (lambda d: d.pop("covars"), "covars"),
-    (lambda d: d["covars"][0][0].__setitem__(0, -100.0), "positive definite"),
+    (lambda d: _negative_variance(d["covars"]), "positive definite|variances must be > 0"),
 ])
 def test_damaged_model_files(model, tmp_path, damage, message):
     data = model.to_dict()

@@ -105,7 +105,7 @@ def test_selection_score_is_the_heldout_accuracy_of_the_chosen_candidate(calibra
     truth = protocol_frame_labels(t - 0.25, 1e-9, guard_s=0.0)
     folds, _ = sel.heldout_folds(truth)
     seq = np.zeros(truth.size, dtype=int)
-    hits = n = 0
+    hits = n = spurious = 0
     for f in range(folds.max() + 1):
         train = sel.training_mask(folds, f, seq, overlap=4) & (labels >= 0)
         means, covars, _ = sel.fit_gaussians(X, np.where(train, labels, -1),
@@ -119,9 +119,23 @@ def test_selection_score_is_the_heldout_accuracy_of_the_chosen_candidate(calibra
             known = truth[a:b] >= 0
             hits += int((states[known] == truth[a:b][known]).sum())
             n += int(known.sum())
-    assert m.training_["selection"]["heldout_accuracy"] == pytest.approx(hits / n)
-    best = max(c["heldout_accuracy"] for c in m.training_["selection"]["candidates"])
-    assert m.training_["selection"]["heldout_accuracy"] == best
+            spurious += sel.event_errors(states, truth[a:b])[0]
+    selection = m.training_["selection"]
+    assert selection["heldout_accuracy"] == pytest.approx(hits / n)
+    assert selection["heldout_spurious_onsets"] == spurious
+    # the one-standard-error rule, by hand: within one binomial SE of the best accuracy, the
+    # fewest spurious onsets, then the highest accuracy
+    cands = selection["candidates"]
+    best = max(c["heldout_accuracy"] for c in cands)
+    se = (best * (1 - best) / n) ** 0.5
+    eligible = [c for c in cands if c["heldout_accuracy"] >= best - se - 1e-12]
+    fewest = min(c["heldout_spurious_onsets"] for c in eligible)
+    assert selection["heldout_spurious_onsets"] == fewest
+    assert selection["heldout_accuracy"] == max(c["heldout_accuracy"] for c in eligible
+                                                if c["heldout_spurious_onsets"] == fewest)
+    plain = GestureHMM(baum_welch=False, selection_rule="max_accuracy").fit_calibration(
+        calibration)
+    assert plain.training_["selection"]["heldout_accuracy"] == best
 
 
 def test_sample_frame_labels_match_brute_force():

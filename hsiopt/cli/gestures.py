@@ -457,7 +457,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
             "per_window_accuracy")
     payload = {"gestures": result["gestures"],
                "folds": [{k: row[k] for k in keys} for row in result["folds"]],
-               "mean": result["mean"], "confusion": result["confusion"]}
+               "mean": {k: result["mean"][k] for k in keys[2:]},
+               "confusion": result["confusion"]}
     for message in notes:
         print(f"warning: {message}", file=sys.stderr)
 

@@ -14,7 +14,18 @@ Per-channel features of a window ``x[0..W-1]`` (raw int8 units):
 ``rms``    root mean square ``sqrt(sum(x^2) / W)``
 ``wl``     waveform length per sample ``sum(|x[i+1] - x[i]|) / (W - 1)``
 ``logvar`` ``log(var + 1/12)`` (1/12 = variance of integer rounding, so silent channels stay finite)
+``zc``     zero crossings per sample ``#{i: x[i] x[i+1] < 0} / (W - 1)`` (Hudgins' ZC, threshold 0)
+``ssc``    slope sign changes per sample ``#{i: (x[i]-x[i-1]) (x[i]-x[i+1]) > 0} / (W - 2)``
+           (Hudgins' SSC, threshold 0)
 =========  ===============================================================
+
+One feature is not per channel: ``logcov`` is the channel covariance matrix of the window in
+the log-Euclidean tangent space, ``logm(C + I/12)`` (``C`` the 8 x 8 population covariance, ``I/12``
+the rounding variance as for ``logvar``), as its 36 upper-triangle entries with the off-diagonal
+ones scaled by sqrt(2) (so Euclidean distances of feature vectors are Frobenius distances of the
+matrix logarithms; the Riemannian covariance features of the sEMG/BCI literature, computed at the
+identity instead of a data-dependent reference point, so a frame does not depend on the model).
+Its diagonal carries what ``logvar`` carries, the rest the correlation between electrodes.
 
 Windows: ``window_s`` long (default 1 s), a new one every ``shift_s`` (default 0.2 s, i.e. 5
 frames per second). Frame ``k`` covers samples ``k*S .. k*S+W-1`` (``W`` and ``S`` in samples) and is
@@ -36,14 +47,18 @@ from hsiopt.myo.samples import EMG_CHANNELS, EMG_RATE_HZ, EmgBlock
 __all__ = [
     "BASE_FEATURES",
     "FEATURE_SETS",
+    "MATRIX_FEATURES",
     "FeatureSettings",
     "FeatureStream",
     "emg_features",
     "feature_names",
+    "log_covariance",
     "parse_feature_set",
 ]
 
-BASE_FEATURES = ("mean", "std", "var", "mav", "rms", "wl", "logvar")
+BASE_FEATURES = ("mean", "std", "var", "mav", "rms", "wl", "logvar", "zc", "ssc", "logcov")
+#: Features of the whole window rather than of each channel, and their length.
+MATRIX_FEATURES = {"logcov": EMG_CHANNELS * (EMG_CHANNELS + 1) // 2}
 
 #: Named feature sets (aliases); any "+"-joined list of BASE_FEATURES is also accepted.
 FEATURE_SETS = {
@@ -54,6 +69,9 @@ FEATURE_SETS = {
     "logvar": ("logvar",),
     "mav_wl": ("mav", "wl"),
     "logvar_wl": ("logvar", "wl"),
+    #: Hudgins' time-domain set (MAV, WL, ZC, SSC), the classic sEMG feature set.
+    "td": ("mav", "wl", "zc", "ssc"),
+    "logvar_td": ("logvar", "wl", "zc", "ssc"),
 }
 
 _QUANTISATION_VAR = 1.0 / 12.0
@@ -80,7 +98,13 @@ def parse_feature_set(features: str) -> tuple[str, ...]:
 
 def feature_names(features: str, channels: int = EMG_CHANNELS) -> list[str]:
     """Column names of a feature vector, e.g. ``["mean_0", ..., "std_7"]``."""
-    return [f"{name}_{c}" for name in parse_feature_set(features) for c in range(channels)]
+    names = []
+    for name in parse_feature_set(features):
+        if name in MATRIX_FEATURES:
+            names += [f"{name}_{i}{j}" for i in range(channels) for j in range(i, channels)]
+        else:
+            names += [f"{name}_{c}" for c in range(channels)]
+    return names
 
 
 #: Largest window or shift, in samples (a week at 200 Hz is 1.2e8).
@@ -136,7 +160,8 @@ class FeatureSettings:
     @property
     def n_features(self) -> int:
         """Length of one feature vector."""
-        return EMG_CHANNELS * len(parse_feature_set(self.features))
+        return sum(MATRIX_FEATURES.get(name, EMG_CHANNELS)
+                   for name in parse_feature_set(self.features))
 
     def n_frames(self, n_samples: int) -> int:
         """Number of complete windows in ``n_samples`` samples."""
@@ -148,8 +173,26 @@ class FeatureSettings:
                 "shift_s": float(self.shift_s), "rate": float(self.rate)}
 
 
-def _finish(parts: tuple[str, ...], W: int, s1, s2, sabs, sdiff) -> np.ndarray:
-    """Feature vectors from window sums of x, x^2, |x|, |dx| (each shape (k, 8))."""
+_TRIU = np.triu_indices(EMG_CHANNELS)
+_TRIU_SCALE = np.where(_TRIU[0] == _TRIU[1], 1.0, np.sqrt(2.0))
+
+
+def log_covariance(cov: np.ndarray) -> np.ndarray:
+    """``logm(C + I/12)`` of window covariances as upper-triangle vectors, shape (k, 36).
+
+    Parameters
+    ----------
+    cov : ndarray, shape (k, 8, 8)
+        Population covariances of the windows (symmetric, positive semi-definite).
+    """
+    vals, vecs = np.linalg.eigh(cov + np.eye(cov.shape[-1]) * _QUANTISATION_VAR)
+    logm = np.einsum("kij,kj,klj->kil", vecs, np.log(np.maximum(vals, _QUANTISATION_VAR)), vecs)
+    return logm[:, _TRIU[0], _TRIU[1]] * _TRIU_SCALE
+
+
+def _finish(parts: tuple[str, ...], W: int, sums: dict) -> np.ndarray:
+    """Feature vectors from window sums (each (k, 8); ``xx``: (k, 8, 8))."""
+    s1, s2 = sums["x"], sums["x2"]
     mean = s1 / W
     var = np.maximum(s2 / W - mean * mean, 0.0)
     out = []
@@ -161,14 +204,48 @@ def _finish(parts: tuple[str, ...], W: int, s1, s2, sabs, sdiff) -> np.ndarray:
         elif name == "var":
             out.append(var)
         elif name == "mav":
-            out.append(sabs / W)
+            out.append(sums["abs"] / W)
         elif name == "rms":
             out.append(np.sqrt(s2 / W))
         elif name == "wl":
-            out.append(sdiff / (W - 1))
+            out.append(sums["dabs"] / (W - 1))
+        elif name == "zc":
+            out.append(sums["zc"] / (W - 1))
+        elif name == "ssc":
+            out.append(sums["ssc"] / max(W - 2, 1))
+        elif name == "logcov":
+            cov = sums["xx"] / W - mean[:, :, None] * mean[:, None, :]
+            out.append(log_covariance(cov))
         else:  # logvar
             out.append(np.log(var + _QUANTISATION_VAR))
     return np.concatenate(out, axis=1)
+
+
+def _sample_terms(x: np.ndarray, parts: tuple[str, ...]) -> dict:
+    """Per-sample (or per-pair) terms whose window sums :func:`_finish` needs, and the number of
+    terms each window holds beyond its first sample (0 for x, 1 for differences, 2 for SSC)."""
+    terms = {"x": (x, 0), "x2": (x * x, 0)}
+    if "mav" in parts:
+        terms["abs"] = (np.abs(x), 0)
+    if "wl" in parts:
+        terms["dabs"] = (np.abs(np.diff(x, axis=0)), 1)
+    if "zc" in parts:
+        terms["zc"] = ((x[:-1] * x[1:] < 0).astype(float), 1)
+    if "ssc" in parts:
+        terms["ssc"] = (((x[1:-1] - x[:-2]) * (x[1:-1] - x[2:]) > 0).astype(float), 2)
+    if "logcov" in parts:
+        terms["xx"] = ((x[:, :, None] * x[:, None, :]).reshape(x.shape[0], -1), 0)
+    return terms
+
+
+def _window_sums(terms: dict, starts: np.ndarray, W: int) -> dict:
+    out = {}
+    for key, (values, short) in terms.items():
+        c = np.zeros((values.shape[0] + 1, values.shape[1]))
+        np.cumsum(values, axis=0, out=c[1:])
+        sums = c[starts + W - short] - c[starts]
+        out[key] = sums.reshape(-1, EMG_CHANNELS, EMG_CHANNELS) if key == "xx" else sums
+    return out
 
 
 def _as_emg(emg, name: str = "emg") -> np.ndarray:
@@ -222,17 +299,9 @@ def emg_features(
     parts = parse_feature_set(settings.features)
     starts = np.arange(k) * S
 
-    def window_sums(values: np.ndarray, length: int) -> np.ndarray:
-        c = np.zeros((values.shape[0] + 1, EMG_CHANNELS))
-        np.cumsum(values, axis=0, out=c[1:])
-        return c[starts + length] - c[starts]
-
-    s1 = window_sums(x, W)
-    s2 = window_sums(x * x, W)
-    sabs = window_sums(np.abs(x), W) if "mav" in parts else None
-    sdiff = window_sums(np.abs(np.diff(x, axis=0)), W - 1) if "wl" in parts else None
+    sums = _window_sums(_sample_terms(x, parts), starts, W)
     t = (starts + W) / settings.rate
-    return t, _finish(parts, W, s1, s2, sabs, sdiff)
+    return t, _finish(parts, W, sums)
 
 
 class FeatureStream:
@@ -306,13 +375,12 @@ class FeatureStream:
         while self._next_start + W <= self._offset + self._fill:
             a = self._next_start - self._offset
             window = self._buffer[a:a + W]
-            s1 = window.sum(axis=0, keepdims=True)
-            s2 = (window * window).sum(axis=0, keepdims=True)
-            sabs = np.abs(window).sum(axis=0, keepdims=True) if "mav" in self._parts else None
-            sdiff = (np.abs(np.diff(window, axis=0)).sum(axis=0, keepdims=True)
-                     if "wl" in self._parts else None)
+            sums = {key: values.sum(axis=0, keepdims=True)
+                    for key, (values, _) in _sample_terms(window, self._parts).items()}
+            if "xx" in sums:
+                sums["xx"] = sums["xx"].reshape(1, EMG_CHANNELS, EMG_CHANNELS)
             t = (self._next_start + W) / self.settings.rate
-            out.append((t, _finish(self._parts, W, s1, s2, sabs, sdiff)[0]))
+            out.append((t, _finish(self._parts, W, sums)[0]))
             self._next_start += self._S
         return out
 

@@ -11,6 +11,11 @@ folds:
 * the *LDA baseline*: scikit-learn's ``LinearDiscriminantAnalysis`` on per-window log-variance
   (0.5 s windows, 0.1 s shift, the same labelled rule) -- the baseline issue 8 names.
 
+Beside frame accuracy, every decoder's *spurious onsets per minute* of held-out data are counted
+(:func:`hsiopt.myo.gesture_selection.event_errors` on each held-out stretch): decoded gesture
+runs that are not the first detection of a real gesture, the flicker a pointer interface turns
+into clicks.
+
 Folds are defined on samples, so decoders with other windows are scored on the same held-out
 time: a frame belongs to the fold of its window's centre sample, and trains a fold only if no
 sample of its window is held out. Accuracy counts every held-out frame whose window's majority
@@ -146,25 +151,39 @@ def cross_validate(emgs: Sequence[np.ndarray], labels: Sequence[np.ndarray],
         model.fit_frames(X, np.concatenate([c for _, c, _ in parts]),
                          np.concatenate([t for _, _, t in parts]),
                          lengths=[len(x) for x, _, _ in parts])
-        decoded, windowed, truth = _decode_heldout(model, data, f)
+        decoded, windowed, truth, events = _decode_heldout(model, data, f)
         known = truth >= 0
         if not known.any():
             continue
+        minutes = decoded.size * model.settings.shift_s / 60.0
         row = {"fold": f + 1, "n_frames": int(known.sum()),
                "accuracy": float(np.mean(decoded[known] == truth[known])),
                "balanced_accuracy": balanced_accuracy(decoded[known], truth[known]),
                "per_window_accuracy": float(np.mean(windowed[known] == truth[known])),
                "lda_accuracy": None,
+               "minutes": minutes,
+               "spurious_onsets_per_min": events[0] / minutes,
+               "per_window_spurious_onsets_per_min": events[1] / minutes,
+               "lda_spurious_onsets_per_min": None,
+               "missed_gestures": events[2],
                "chosen": model.training_.get("selection", {}).get("chosen")}
         confusion += confusion_matrix(decoded[known], truth[known])
         if baseline:
-            row["lda_accuracy"] = _lda_fold(lda_data, f)
+            lda_acc, lda_spurious, lda_frames = _lda_fold(lda_data, f)
+            row["lda_accuracy"] = lda_acc
+            if lda_frames:
+                row["lda_spurious_onsets_per_min"] = lda_spurious / (
+                    lda_frames * LDA_SETTINGS.shift_s / 60.0)
         rows.append(row)
     if not rows:
         raise InputError("no held-out frame carries a gesture label")
-    keys = ("accuracy", "balanced_accuracy", "lda_accuracy", "per_window_accuracy")
-    mean = {k: (float(np.mean([r[k] for r in rows])) if rows[0][k] is not None else None)
-            for k in keys}
+    keys = ("accuracy", "balanced_accuracy", "lda_accuracy", "per_window_accuracy",
+            "spurious_onsets_per_min", "per_window_spurious_onsets_per_min",
+            "lda_spurious_onsets_per_min")
+    mean = {}
+    for k in keys:
+        values = [r[k] for r in rows if r[k] is not None]
+        mean[k] = float(np.mean(values)) if values else None
     return {"gestures": list(GESTURES), "scheme": scheme, "folds": rows, "mean": mean,
             "confusion": confusion.tolist()}
 
@@ -180,31 +199,43 @@ def _training_parts(data, fold):
 
 
 def _decode_heldout(model, data, fold):
+    """Decoded, per-window and true states of the held-out frames, and event counts
+    ``(decoded spurious onsets, per-window spurious onsets, decoded missed gestures)``."""
     decoded, windowed, truth = [], [], []
+    spurious = spurious_window = missed = 0
     for X, _, tr, centre, _ in data:
         for a, b in sel.segments(centre == fold, np.zeros(centre.size, dtype=int)):
             log_b = model.log_emission(X[a:b])
             decoded.append(model.filter(X[a:b]).argmax(axis=1))
             windowed.append(log_b.argmax(axis=1))
             truth.append(tr[a:b])
+            s_dec, m_dec = sel.event_errors(decoded[-1], truth[-1])
+            spurious += s_dec
+            missed += m_dec
+            spurious_window += sel.event_errors(windowed[-1], truth[-1])[0]
     if not decoded:
-        return np.zeros(0, int), np.zeros(0, int), np.zeros(0, int)
-    return np.concatenate(decoded), np.concatenate(windowed), np.concatenate(truth)
+        return np.zeros(0, int), np.zeros(0, int), np.zeros(0, int), (0, 0, 0)
+    return (np.concatenate(decoded), np.concatenate(windowed), np.concatenate(truth),
+            (spurious, spurious_window, missed))
 
 
-def _lda_fold(lda_data, fold) -> float | None:
+def _lda_fold(lda_data, fold) -> tuple[float | None, int, int]:
+    """LDA baseline on one fold: (accuracy, spurious onsets, held-out frames)."""
     from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 
     parts = _training_parts(lda_data, fold)
     X = np.vstack([x for x, _, _ in parts])
     y = np.concatenate([c for _, c, _ in parts])
     if np.unique(y[y >= 0]).size < N_STATES:
-        return None
+        return None, 0, 0
     lda = LinearDiscriminantAnalysis().fit(X[y >= 0], y[y >= 0])
-    correct = total = 0
+    correct = total = spurious = frames = 0
     for X, _, tr, centre, _ in lda_data:
-        held = (centre == fold) & (tr >= 0)
-        if held.any():
-            correct += int((lda.predict(X[held]) == tr[held]).sum())
-            total += int(held.sum())
-    return correct / total if total else None
+        for a, b in sel.segments(centre == fold, np.zeros(centre.size, dtype=int)):
+            predicted = lda.predict(X[a:b])
+            known = tr[a:b] >= 0
+            correct += int((predicted[known] == tr[a:b][known]).sum())
+            total += int(known.sum())
+            spurious += sel.event_errors(predicted, tr[a:b])[0]
+            frames += b - a
+    return (correct / total if total else None), spurious, frames

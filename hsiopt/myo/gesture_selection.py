@@ -22,6 +22,13 @@ the candidate was *not* fitted to:
 
 The score of a candidate is its pooled frame accuracy over the held-out folds against the frame
 truth (the protocol's gesture at the window centre, transitions included; or the majority label).
+Beside it every candidate's held-out *spurious onsets* are counted (:func:`event_errors`: decoded
+gesture runs that match no true run of that gesture, the flicker a pointer interface suffers).
+The choice (:func:`choose_candidate`) follows the one-standard-error rule of model selection
+(Breiman et al. 1984; Hastie, Tibshirani & Friedman, *Elements of Statistical Learning* 7.10):
+among the candidates whose held-out accuracy is within one binomial standard error of the best,
+the one with the fewest held-out spurious onsets; ties go to the higher accuracy, then to the
+simpler candidate (listed first).
 """
 
 from __future__ import annotations
@@ -231,6 +238,65 @@ def temporal_grid(self_transition, emission_weight) -> list[tuple[float, float]]
             grid.append((float(p), float(w)))
     grid.sort(key=lambda g: abs(g[0] - 1.0 / N_STATES) > 1e-12)
     return grid
+
+
+# ------------------------------------------------------------------------------------ events
+REST = GESTURES.index("rest")
+
+
+def runs(states: np.ndarray) -> list[tuple[int, int, int]]:
+    """Maximal runs ``(start, end, state)`` of equal consecutive values."""
+    states = np.asarray(states, dtype=int)
+    if states.size == 0:
+        return []
+    change = np.flatnonzero(np.diff(states) != 0) + 1
+    starts = np.concatenate([[0], change])
+    ends = np.concatenate([change, [states.size]])
+    return [(int(a), int(b), int(states[a])) for a, b in zip(starts, ends)]
+
+
+def event_errors(decoded: np.ndarray, truth: np.ndarray) -> tuple[int, int]:
+    """Event-level errors of one contiguous decoded stretch: ``(spurious_onsets, missed)``.
+
+    A *gesture run* is a maximal run of one non-rest gesture. A true run is *detected* if some
+    decoded run of the same gesture overlaps it. ``spurious_onsets`` = decoded gesture runs minus
+    detected true runs: every decoded onset that is not the first detection of a real gesture
+    (an insertion during rest or another gesture, or a gesture broken into pieces).
+    ``missed`` = true gesture runs not detected. Frames with truth -1 break no run and are
+    ignored as truth.
+
+    Parameters
+    ----------
+    decoded, truth : ndarray, shape (k,), int
+        Decoded and true gesture index per frame (GESTURES order).
+    """
+    decoded = np.asarray(decoded, dtype=int)
+    truth = np.asarray(truth, dtype=int)
+    if decoded.shape != truth.shape:
+        raise InputError("decoded and truth must have one entry per frame")
+    dec = [r for r in runs(decoded) if r[2] != REST]
+    true = [r for r in runs(truth) if r[2] not in (REST, -1)]
+    detected = sum(any(d[2] == t[2] and d[0] < t[1] and t[0] < d[1] for d in dec) for t in true)
+    return len(dec) - detected, len(true) - detected
+
+
+def choose_candidate(accuracy: Sequence[float], spurious: Sequence[int], n_frames: int) -> int:
+    """Index of the chosen candidate by the one-standard-error rule (module docstring).
+
+    Parameters
+    ----------
+    accuracy : sequence of float
+        Held-out accuracy per candidate, in preference order (simplest first).
+    spurious : sequence of int
+        Held-out spurious onsets per candidate.
+    n_frames : int
+        Held-out frames the accuracies are over (for the binomial standard error).
+    """
+    acc = np.asarray(accuracy, dtype=float)
+    best = float(acc.max())
+    se = math.sqrt(max(best * (1.0 - best), 0.0) / max(int(n_frames), 1))
+    eligible = np.flatnonzero(acc >= best - se - 1e-12)
+    return int(min(eligible, key=lambda i: (spurious[i], -acc[i], i)))
 
 
 # ------------------------------------------------------------------------------------- folds

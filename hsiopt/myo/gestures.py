@@ -371,6 +371,11 @@ class GestureHMM:
         Maximum Baum-Welch iterations.
     guard_s : float
         A labelled window must start at least this long after its gesture began, s.
+    selection_rule : {"one_se", "max_accuracy"}
+        How the held-out scores choose: ``"one_se"`` (default) the fewest held-out spurious
+        onsets among the candidates within one standard error of the best held-out accuracy
+        (:func:`hsiopt.myo.gesture_selection.choose_candidate`); ``"max_accuracy"`` the best
+        held-out frame accuracy (ties to the simpler candidate), the rule of the first pass.
     """
 
     def __init__(
@@ -386,6 +391,7 @@ class GestureHMM:
         baum_welch: str | bool = "auto",
         n_iter: int = 10,
         guard_s: float = 0.25,
+        selection_rule: str = "one_se",
     ):
         self.settings = FeatureSettings(features=features, window_s=window_s, shift_s=shift_s,
                                         rate=rate)
@@ -405,6 +411,10 @@ class GestureHMM:
             raise InputError("n_iter must be an integer >= 0")
         if not (math.isfinite(guard_s) and guard_s >= 0):
             raise InputError("guard_s must be >= 0")
+        if selection_rule not in ("one_se", "max_accuracy"):
+            raise InputError(f"selection_rule must be 'one_se' or 'max_accuracy', got "
+                             f"{selection_rule!r}")
+        self.selection_rule = selection_rule
         self.covariance_type = covariance_type
         self.shrinkage = shrinkage
         self.baum_welch = baum_welch
@@ -660,9 +670,11 @@ class GestureHMM:
                                     "repetitions of some gesture to hold one out")
             return default
         results = []
-        best = None
+        spurious_all: list[int] = []
+        n_heldout = 0
         for cov, shrink in emissions:
             correct = np.zeros(len(grid))
+            spurious = np.zeros(len(grid), dtype=int)
             total = 0
             for train, held in plan:
                 try:
@@ -677,21 +689,29 @@ class GestureHMM:
                                                    [g[1] for g in grid])
                         states = post.argmax(axis=2)
                         correct += (states[:, known] == truth[a:b][known]).sum(axis=1)
+                        spurious += [sel.event_errors(st, truth[a:b])[0] for st in states]
                         total += int(known.sum())
                 except np.linalg.LinAlgError:
                     correct[:] = -1
                     break
+            n_heldout = max(n_heldout, total)
             scores = correct / max(total, 1)
-            for (p, w), s in zip(grid, scores):
+            for (p, w), sc, sp in zip(grid, scores, spurious):
                 results.append({"covariance_type": cov, "shrinkage": shrink,
                                 "self_transition": p, "emission_weight": w,
-                                "baum_welch": False, "heldout_accuracy": float(s)})
-                if best is None or s > best["heldout_accuracy"] + 1e-12:
-                    best = results[-1]
+                                "baum_welch": False, "heldout_accuracy": float(sc),
+                                "heldout_spurious_onsets": int(sp)})
+                spurious_all.append(int(sp))
+        accuracies = [r["heldout_accuracy"] for r in results]
+        chosen = (sel.choose_candidate(accuracies, spurious_all, n_heldout)
+                  if self.selection_rule == "one_se"
+                  else int(np.flatnonzero(np.asarray(accuracies) >= max(accuracies) - 1e-12)[0]))
+        best = results[chosen]
         best = dict(best)
         if True in bw_options:
             bw_score = self._heldout_baum_welch(X, labels, truth, seq, floor, plan, best)
-            results.append({**best, "baum_welch": True, "heldout_accuracy": bw_score})
+            results.append({**best, "baum_welch": True, "heldout_accuracy": bw_score,
+                            "heldout_spurious_onsets": None})
             if False not in bw_options or bw_score > best["heldout_accuracy"] + 1e-12:
                 best = dict(results[-1])
         info["selection"] = {
@@ -699,6 +719,9 @@ class GestureHMM:
             "chosen": {k: best[k] for k in ("covariance_type", "shrinkage", "self_transition",
                                             "emission_weight", "baum_welch")},
             "heldout_accuracy": best["heldout_accuracy"],
+            "heldout_spurious_onsets": best["heldout_spurious_onsets"],
+            "rule": self.selection_rule,
+            "heldout_frames": n_heldout,
             "per_window_heldout_accuracy": max(
                 (r["heldout_accuracy"] for r in results
                  if abs(r["self_transition"] - 1.0 / N_STATES) < 1e-12
