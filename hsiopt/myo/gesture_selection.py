@@ -258,12 +258,12 @@ def runs(states: np.ndarray) -> list[tuple[int, int, int]]:
 def event_errors(decoded: np.ndarray, truth: np.ndarray) -> tuple[int, int]:
     """Event-level errors of one contiguous decoded stretch: ``(spurious_onsets, missed)``.
 
-    A *gesture run* is a maximal run of one non-rest gesture. A true run is *detected* if some
-    decoded run of the same gesture overlaps it. ``spurious_onsets`` = decoded gesture runs minus
-    detected true runs: every decoded onset that is not the first detection of a real gesture
-    (an insertion during rest or another gesture, or a gesture broken into pieces).
-    ``missed`` = true gesture runs not detected. Frames with truth -1 break no run and are
-    ignored as truth.
+    A *gesture run* is a maximal run of one non-rest gesture. Each true run is *detected* by the
+    first decoded run of the same gesture that overlaps it. ``spurious_onsets`` = decoded gesture
+    runs that detect no true run: every decoded onset that is not the first detection of a real
+    gesture (an insertion during rest or another gesture, or a gesture broken into pieces).
+    ``missed`` = true gesture runs not detected. Frames with truth -1 (unlabelled) take the
+    label before them (rest at the start), so they neither split a true run nor form one.
 
     Parameters
     ----------
@@ -274,10 +274,22 @@ def event_errors(decoded: np.ndarray, truth: np.ndarray) -> tuple[int, int]:
     truth = np.asarray(truth, dtype=int)
     if decoded.shape != truth.shape:
         raise InputError("decoded and truth must have one entry per frame")
+    if (truth < 0).any():
+        idx = np.where(truth >= 0, np.arange(truth.size), -1)
+        np.maximum.accumulate(idx, out=idx)
+        truth = np.where(idx >= 0, truth[np.maximum(idx, 0)], REST)
     dec = [r for r in runs(decoded) if r[2] != REST]
-    true = [r for r in runs(truth) if r[2] not in (REST, -1)]
-    detected = sum(any(d[2] == t[2] and d[0] < t[1] and t[0] < d[1] for d in dec) for t in true)
-    return len(dec) - detected, len(true) - detected
+    true = [r for r in runs(truth) if r[2] != REST]
+    detecting = set()
+    missed = 0
+    for t0, t1, g in true:
+        hit = next((i for i, (d0, d1, h) in enumerate(dec) if h == g and d0 < t1 and t0 < d1),
+                   None)
+        if hit is None:
+            missed += 1
+        else:
+            detecting.add(hit)
+    return len(dec) - len(detecting), missed
 
 
 def choose_candidate(accuracy: Sequence[float], spurious: Sequence[int], n_frames: int) -> int:
