@@ -1,5 +1,5 @@
-"""Held-out gesture-decoding accuracy: hsiopt's default decoder, an LDA baseline, the per-window
-classifier and the paper's decoder, on three data sets.
+"""Held-out gesture-decoding accuracy and spurious onsets: hsiopt's default decoder, an LDA
+baseline, the per-window classifier and the paper's decoder, on four data sets.
 
 Data sets (every number is on frames the decoder was not trained on):
 
@@ -14,12 +14,19 @@ Data sets (every number is on frames the decoder was not trained on):
   participant 60186; fist, wrist flexion/extension/radial deviation and rest standing in for the
   paper's gestures), cross-validated by ``hsiopt.myo.gesture_evaluation.cross_validate`` (2
   folds: halves of each repetition). Far too small to rank decoders; reported for honesty.
+- ``real_10000``: a second participant of the same dataset (10000-1,
+  ``tests/fixtures/real/myo_readings_10000-1.npz``): two full repetitions of each gesture, so
+  2 folds leave one repetition out (``folds="repetition"``). The paper's decoder is
+  cross-validated the same way.
 
 Decoders: ``default`` = ``GestureHMM()`` (everything chosen on held-out repetitions of the
 calibration); ``lda`` = scikit-learn LDA on per-window log-variance (0.5 s / 0.1 s, the same
 labelled frames); ``per_window`` = the default's Gaussians without temporal smoothing;
 ``paper`` = ``GestureHMM.paper()``. Accuracy is over all frames (transitions included) against the
-majority true gesture of each window.
+majority true gesture of each window. *Spurious onsets per minute*
+(:func:`hsiopt.myo.gesture_selection.event_errors`): decoded gesture onsets that are not the first
+detection of a true gesture, per minute of decoded stream -- the errors a user sees as a swarm
+command nobody gave.
 
 Outputs in ``out_dir``: ``folds.csv`` (every fold), ``table.csv`` (means and worst folds per set),
 ``summary.json``, ``accuracy.png``.
@@ -34,9 +41,12 @@ from pathlib import Path
 import numpy as np
 
 DECODERS = ("default", "lda", "per_window", "paper")
+#: per-fold key of a decoder's spurious onsets per minute
+SPURIOUS = {d: f"{d}_spurious_per_min" for d in DECODERS}
 REAL_MAP = "7=fist,3=spread,2=wave_up,1=wave_down,0=rest"
-REAL_DIR = Path(__file__).resolve().parent.parent / "tests" / "fixtures" / "real" / \
-    "myo_readings_60186-1"
+REAL_ROOT = Path(__file__).resolve().parent.parent / "tests" / "fixtures" / "real"
+REAL_DIR = REAL_ROOT / "myo_readings_60186-1"
+REAL_NPZ = REAL_ROOT / "myo_readings_10000-1.npz"
 
 
 def _synthetic_fold(seed: int, live_seconds: float, short_repeated: bool) -> dict:
@@ -46,6 +56,7 @@ def _synthetic_fold(seed: int, live_seconds: float, short_repeated: bool) -> dic
 
     from hsiopt.myo.features import emg_features
     from hsiopt.myo.gesture_evaluation import LDA_SETTINGS
+    from hsiopt.myo.gesture_selection import event_errors
     from hsiopt.myo.gestures import GestureHMM, protocol_frame_labels, window_labels
     from hsiopt.myo.synthetic import (
         calibration_schedule,
@@ -70,18 +81,23 @@ def _synthetic_fold(seed: int, live_seconds: float, short_repeated: bool) -> dic
         warnings.simplefilter("ignore")
         default = GestureHMM().fit_calibration(cal)
         paper = GestureHMM.paper().fit_calibration(cal)
+    def score(name, states, truth, settings):
+        out[name] = float(np.mean(states == truth))
+        minutes = states.size * settings.shift_s / 60.0
+        out[SPURIOUS[name]] = event_errors(states, truth)[0] / minutes
+
     truth, _ = window_labels(labels, default.settings)
-    out["default"] = float(np.mean(default.decode(live).states == truth))
+    score("default", default.decode(live).states, truth, default.settings)
     _, X = default.features(live)
-    out["per_window"] = float(np.mean(default.classify_windows(X) == truth))
+    score("per_window", default.classify_windows(X), truth, default.settings)
     truth_p, _ = window_labels(labels, paper.settings)
-    out["paper"] = float(np.mean(paper.decode(live).states == truth_p))
+    score("paper", paper.decode(live).states, truth_p, paper.settings)
     t, Xc = emg_features(cal, LDA_SETTINGS)
     y = protocol_frame_labels(t, LDA_SETTINGS.window_s, guard_s=0.25)
     lda = LinearDiscriminantAnalysis().fit(Xc[y >= 0], y[y >= 0])
     _, Xl = emg_features(live, LDA_SETTINGS)
     truth_l, _ = window_labels(labels, LDA_SETTINGS)
-    out["lda"] = float(np.mean(lda.predict(Xl) == truth_l))
+    score("lda", lda.predict(Xl), truth_l, LDA_SETTINGS)
     out["chosen"] = default.training_["selection"].get("chosen")
     return out
 
@@ -93,10 +109,8 @@ def synthetic_fold_point(live_seconds: float, point: tuple[int, bool]) -> dict:
 
 
 def _real_folds() -> list[dict]:
-    import warnings
-
-    from hsiopt.myo.gesture_evaluation import cross_validate
-    from hsiopt.myo.gestures import GestureHMM, map_labels, parse_label_map
+    """The 60186 excerpt (text recordings with a label column)."""
+    from hsiopt.myo.gestures import map_labels, parse_label_map
     from hsiopt.myo.recording import read_labels, read_recording
 
     mapping = parse_label_map(REAL_MAP)
@@ -106,14 +120,57 @@ def _real_folds() -> list[dict]:
         values, _ = read_labels(rec.paths["emg"], None, len(rec.emg))
         emg.append(rec.emg.emg)
         labels.append(map_labels(values, mapping))
-    emg, labels = [np.vstack(emg)], [np.concatenate(labels)]
+    return _cross_validated([np.vstack(emg)], [np.concatenate(labels)], "auto")
+
+
+def load_real_npz(path: str | Path = REAL_NPZ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """EMG and gesture labels (GESTURES order) of a ``hsiopt-labelled-emg`` NPZ fixture, one
+    recording per gesture file, mapped by :data:`REAL_MAP`."""
+    from hsiopt.myo.gestures import map_labels, parse_label_map
+
+    mapping = parse_label_map(REAL_MAP)
+    with np.load(path) as data:
+        if str(data["format"]) != "hsiopt-labelled-emg" or int(data["format_version"]) != 1:
+            raise ValueError(f"{path}: not a hsiopt-labelled-emg v1 file")
+        codes = [c for c in mapping if c != 0 and f"emg_{c}" in data]
+        emg = [data[f"emg_{c}"] for c in codes]
+        labels = [map_labels(data[f"label_{c}"].astype(int), mapping) for c in codes]
+    return emg, labels
+
+
+def _real_npz_folds() -> list[dict]:
+    emg, labels = load_real_npz()
+    return _cross_validated([np.vstack(emg)], [np.concatenate(labels)], "repetition")
+
+
+def _cross_validated(emg, labels, folds: str) -> list[dict]:
+    """Per-fold accuracies and spurious onsets/min of all four decoders by ``cross_validate``;
+    the paper's decoder is None where its 1 s windows leave a fold too few clean frames."""
+    import warnings
+
+    from hsiopt.errors import InputError
+    from hsiopt.myo.gesture_evaluation import cross_validate
+    from hsiopt.myo.gestures import GestureHMM
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = cross_validate(emg, labels, GestureHMM)
-    rows = [{"default": r["accuracy"], "lda": r["lda_accuracy"],
-             "per_window": r["per_window_accuracy"], "paper": None, "chosen": r["chosen"]}
-            for r in result["folds"]]
-    return rows  # the paper's 1 s windows leave too few clean rest frames in this excerpt
+        result = cross_validate(emg, labels, GestureHMM, folds=folds)
+        try:
+            paper = {r["fold"]: r for r in cross_validate(
+                emg, labels, GestureHMM.paper, folds=folds, baseline=False)["folds"]}
+        except InputError:
+            paper = {}
+    rows = []
+    for r in result["folds"]:
+        p = paper.get(r["fold"], {})
+        rows.append({"default": r["accuracy"], "lda": r["lda_accuracy"],
+                     "per_window": r["per_window_accuracy"], "paper": p.get("accuracy"),
+                     SPURIOUS["default"]: r["spurious_onsets_per_min"],
+                     SPURIOUS["lda"]: r["lda_spurious_onsets_per_min"],
+                     SPURIOUS["per_window"]: r["per_window_spurious_onsets_per_min"],
+                     SPURIOUS["paper"]: p.get("spurious_onsets_per_min"),
+                     "chosen": r["chosen"]})
+    return rows
 
 
 def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
@@ -121,8 +178,8 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
     """Run the study; write the figure and tables into ``out_dir``; return the summary.
 
     The synthetic folds (one per seed and set) run through :func:`hsiopt.sweep.map_tasks` on
-    ``scheduler`` (``None``: here; ``"local"``, an address or a ``Client``); the real excerpt is
-    cross-validated here (its files are in this clone, not on the workers).
+    ``scheduler`` (``None``: here; ``"local"``, an address or a ``Client``); the real sets are
+    cross-validated here (their files are in this clone, not on the workers).
     """
     from hsiopt.io import save_figure_atomic, write_json_atomic, write_text_atomic
     from hsiopt.sweep.engine import map_tasks
@@ -135,17 +192,22 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
     folds: dict[str, list[dict]] = {"synthetic": results[:n_seeds],
                                     "synthetic_short_repeated": results[n_seeds:]}
     folds["real_60186"] = _real_folds()
+    folds["real_10000"] = _real_npz_folds()
 
     fold_rows, table = [], []
     for name, rows in folds.items():
         for i, row in enumerate(rows, start=1):
             fold_rows.append({"set": name, "fold": i, **{d: row[d] for d in DECODERS},
+                              **{SPURIOUS[d]: row[SPURIOUS[d]] for d in DECODERS},
                               "chosen": json.dumps(row.get("chosen"))})
         entry = {"set": name, "folds": len(rows)}
         for d in DECODERS:
             values = [r[d] for r in rows if r[d] is not None]
             entry[d] = float(np.mean(values)) if values else None
             entry[f"{d}_worst"] = float(np.min(values)) if values else None
+        for d in DECODERS:
+            values = [r[SPURIOUS[d]] for r in rows if r[SPURIOUS[d]] is not None]
+            entry[SPURIOUS[d]] = float(np.mean(values)) if values else None
         entry["default_minus_lda"] = entry["default"] - entry["lda"]
         entry["default_minus_per_window"] = entry["default"] - entry["per_window"]
         table.append(entry)
@@ -178,32 +240,42 @@ def _figure(folds, table, out, quick, save):
               "per_window": "per-window (ours, no smoothing)", "paper": "paper's decoder"}
     colours = {"default": "tab:blue", "lda": "tab:orange", "per_window": "tab:green",
                "paper": "tab:red"}
-    fig, ax = plt.subplots(figsize=(9, 4.6))
+    ticks = {"synthetic": "synthetic\n1-min calibration",
+             "synthetic_short_repeated": "synthetic stress (set-2-like)\n15 s calibration, "
+                                         "repeated samples",
+             "real_60186": "real Myo excerpt\n(participant 60186)",
+             "real_10000": "real Myo, 2 repetitions\n(participant 10000)"}
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(10, 7.6), sharex=True,
+                                 gridspec_kw={"height_ratios": [3, 2]})
     names = list(folds)
     width = 0.2
     for j, d in enumerate(DECODERS):
         x = np.arange(len(names)) + (j - 1.5) * width
-        means = [next(t[d] for t in table if t["set"] == n) for n in names]
-        ax.bar(x, [m if m is not None else 0 for m in means], width, color=colours[d],
-               label=labels[d], alpha=0.8)
-        for xi, n in zip(x, names):
-            values = [r[d] for r in folds[n] if r[d] is not None]
-            ax.plot([xi] * len(values), values, "k.", ms=3)
-            if not values:
-                ax.text(xi, 0.02, "n/a", ha="center", fontsize=7, rotation=90)
-    ax.set_xticks(np.arange(len(names)))
-    ax.set_xticklabels(["synthetic\n1-min calibration", "synthetic stress (set-2-like)\n15 s "
-                        "calibration, repeated samples", "real Myo excerpt\n(participant 60186)"])
+        for axis, key in ((ax, d), (bx, SPURIOUS[d])):
+            means = [next(t[key] for t in table if t["set"] == n) for n in names]
+            axis.bar(x, [m if m is not None else 0 for m in means], width, color=colours[d],
+                     label=labels[d], alpha=0.8)
+            for xi, n in zip(x, names):
+                values = [r[key] for r in folds[n] if r[key] is not None]
+                axis.plot([xi] * len(values), values, "k.", ms=3)
+                if not values:
+                    axis.text(xi, axis.get_ylim()[1] * 0.02, "n/a", ha="center", fontsize=7,
+                              rotation=90, va="bottom")
+    bx.set_xticks(np.arange(len(names)))
+    bx.set_xticklabels([ticks.get(n, n) for n in names], fontsize=8)
     ax.set_ylabel("held-out frame accuracy")
     ax.set_ylim(0.0, 1.05)
     ax.axhline(0.75, color="grey", lw=0.8, ls=":")
     ax.legend(loc="lower left", fontsize=8, ncol=2)
     ax.set_title("Gesture decoding on held-out frames (bars: mean; dots: folds)"
                  + (" [quick]" if quick else ""), fontsize=10)
+    bx.set_ylabel("spurious onsets per minute\n(lower is better)")
+    bx.set_ylim(bottom=0.0)
     fig.text(0.01, 0.01, "Paper's decoder: mean/std, diagonal, 1 s/0.2 s, Baum-Welch, untempered "
              "(as the paper describes it). Default, per-window, stress cases: our choices. "
-             "Dotted line: 0.75.", fontsize=7)
-    fig.tight_layout(rect=(0, 0.04, 1, 1))
+             "Dotted line: 0.75.\nSpurious onset: a decoded gesture onset that is not the "
+             "first detection of a true gesture (a command nobody gave).", fontsize=7)
+    fig.tight_layout(rect=(0, 0.045, 1, 1))
     save(fig, out / "accuracy.png", dpi=110)
     plt.close(fig)
 

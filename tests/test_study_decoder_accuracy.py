@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-from studies.decoder_accuracy import DECODERS, _synthetic_fold, main
+from studies.decoder_accuracy import DECODERS, SPURIOUS, _synthetic_fold, main
 
 
 def test_decoder_accuracy_study_quick(tmp_path):
@@ -15,7 +15,7 @@ def test_decoder_accuracy_study_quick(tmp_path):
     with (tmp_path / "folds.csv").open() as handle:
         folds = list(csv.DictReader(handle))
     sets = {row["set"] for row in folds}
-    assert sets == {"synthetic", "synthetic_short_repeated", "real_60186"}
+    assert sets == {"synthetic", "synthetic_short_repeated", "real_60186", "real_10000"}
     for entry in summary["table"]:
         rows = [r for r in folds if r["set"] == entry["set"]]
         assert entry["folds"] == len(rows)
@@ -26,6 +26,11 @@ def test_decoder_accuracy_study_quick(tmp_path):
                 assert entry[d] == np.mean(values)
                 assert entry[f"{d}_worst"] == min(values)
         assert entry["default_minus_lda"] == entry["default"] - entry["lda"]
+        for d in DECODERS:
+            values = [float(r[SPURIOUS[d]]) for r in rows if r[SPURIOUS[d]] != ""]
+            if values:
+                assert all(v >= 0 for v in values)
+                assert entry[SPURIOUS[d]] == np.mean(values)
     assert json.loads((tmp_path / "summary.json").read_text())["quick"] is True
     # the default decoder is far above chance (0.2) on every set; whether it beats LDA is what the
     # study reports, not what this test assumes
@@ -38,3 +43,4 @@ def test_decoder_accuracy_study_quick(tmp_path):
     again = _synthetic_fold(1, summary["live_seconds"], True)
     fold = next(r for r in summary["folds"] if r["set"] == "synthetic_short_repeated" and r["fold"] == 2)
     assert all(fold[d] == again[d] for d in DECODERS)
+    assert all(fold[SPURIOUS[d]] == again[SPURIOUS[d]] for d in DECODERS)
