@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from hsiopt.errors import InputError
 from hsiopt.myo import gesture_selection as sel
 from hsiopt.myo.features import (
     FeatureSettings,
@@ -134,7 +135,7 @@ def test_one_standard_error_rule():
     assert sel.choose_candidate([0.89, 0.90, 0.90], [3, 3, 3], 400) == 1
     # a perfect best has SE 0: only perfect candidates are eligible
     assert sel.choose_candidate([1.0, 0.999, 1.0], [5, 0, 4], 1000) == 2
-    with pytest.raises(Exception):
+    with pytest.raises(InputError, match="selection_rule"):
         GestureHMM(selection_rule="fewest_errors")
 
 
