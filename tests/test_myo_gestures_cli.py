@@ -198,6 +198,19 @@ def test_evaluate_json_contract(real_csv, capsys):
     assert np.asarray(payload["confusion"]).sum() == sum(r["n_frames"] for r in payload["folds"])
 
 
+def test_evaluate_one_file_per_gesture_takes_one_map_and_folds_by_repetition(capsys):
+    """A dataset of one file per gesture (as myo-readings-dataset ships): the map is checked
+    against all files together, and auto folds cannot leave a file out, so they are repetitions."""
+    files = [str(REAL / f"{n}.txt") for n in ("7", "1", "2", "3")]
+    status, out, _ = run(capsys, "gestures", "evaluate", *files, "--label-map", REAL_MAP,
+                         "--json")
+    assert status == 0
+    assert len(json.loads(out)["folds"]) == 2
+    one_line_error(capsys, "gestures", "evaluate", *files, "--label-map",
+                   "7=fist,5=spread,2=wave_up,1=wave_down,0=rest",
+                   match="label 5, which does not occur in the labels read (labels there: 0, 1, 2, 3, 7)")
+
+
 def test_label_and_recording_bad_input(real_csv, capsys, tmp_path, files):
     m = str(tmp_path / "m.json")
     one_line_error(capsys, "gestures", "train", str(real_csv), "-o", m, "--label-map",

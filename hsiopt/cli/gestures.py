@@ -278,12 +278,14 @@ def _repeated_sample_warning(recording, path: str) -> list[str]:
             "up-sampled stream?); the features are computed on them as they are"]
 
 
-def _labels_for(args, recording, path: str, warnings_out: list[str]):
+def _labels_for(args, recording, path: str, warnings_out: list[str], present=None):
     """(per-sample gesture states, column name) from the label column, or None: the protocol.
 
     ``--labels COLUMN`` names the column; ``--labels auto`` or a ``--label-map`` alone use the
     column the reader takes for a label. Without either, such a column is ignored with a warning
-    that names it.
+    that names it. ``present``: a set to collect the file's labels into, and then a mapped label
+    need not occur in this file (``evaluate`` checks the map against all its files together, so a
+    dataset of one file per gesture takes one map).
     """
     import numpy as np
 
@@ -309,7 +311,10 @@ def _labels_for(args, recording, path: str, warnings_out: list[str]):
                 "calibration protocol (pass --labels or --label-map to train from the column)")
             return None
     values, name = found
-    mapping = parse_label_map(args.label_map, present=np.unique(values))
+    labels_here = np.unique(values)
+    if present is not None:
+        present.update(int(v) for v in labels_here)
+    mapping = parse_label_map(args.label_map, present=None if present is not None else labels_here)
     return map_labels(values, mapping), name
 
 
@@ -429,15 +434,18 @@ def run_evaluate(args: argparse.Namespace) -> int:
     import warnings
 
     from hsiopt.myo.gesture_evaluation import cross_validate, protocol_sample_labels
-    from hsiopt.myo.gestures import parse_gesture_order
+    from hsiopt.myo.gestures import parse_gesture_order, parse_label_map
     from hsiopt.myo.samples import GESTURES
 
     order = parse_gesture_order([p.strip() for p in args.order.split(",") if p.strip()])
     factory = _model_factory(args)
     emgs, labels, notes = [], [], []
+    present: set[int] = set()
+    labelled_files = 0
     for path in args.recordings:
         recording = _read_emg(path, args.rate)
-        found = _labels_for(args, recording, path, notes)
+        found = _labels_for(args, recording, path, notes, present)
+        labelled_files += found is not None
         if found is None:
             start = args.start
             if start == "auto":
@@ -450,6 +458,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
         emgs.append(recording.emg.emg)
         labels.append(states)
         notes += _repeated_sample_warning(recording, path)
+    if labelled_files:
+        parse_label_map(args.label_map, present=present)  # every mapped label occurs somewhere
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = cross_validate(emgs, labels, factory, folds=args.folds)

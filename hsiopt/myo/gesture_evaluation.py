@@ -58,12 +58,18 @@ def sample_folds(labels: Sequence[np.ndarray], scheme: str = "auto",
 
     ``scheme``: ``"file"`` (one fold per recording), ``"repetition"`` (fold k = the k-th run of
     every gesture, see :func:`hsiopt.myo.gesture_selection.heldout_folds`) or ``"auto"`` (file
-    with several recordings, else repetition).
+    with several recordings in which every labelled gesture occurs in at least two of them, else
+    repetition: a dataset of one file per gesture cannot leave a file out).
     """
     if scheme not in ("auto", "file", "repetition"):
         raise InputError(f"folds must be auto, file or repetition, got {scheme!r}")
     if scheme == "auto":
-        scheme = "file" if len(labels) > 1 else "repetition"
+        files_with = np.zeros(N_STATES, dtype=int)
+        for y in labels:
+            here = np.unique(np.asarray(y))
+            files_with[here[(here >= 0) & (here < N_STATES)]] += 1
+        seen = files_with > 0
+        scheme = "file" if len(labels) > 1 and np.all(files_with[seen] >= 2) else "repetition"
     if scheme == "file":
         if len(labels) < 2:
             raise InputError("folds='file' needs at least 2 recordings (one fold per file)",

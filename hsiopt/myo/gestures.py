@@ -285,7 +285,7 @@ def parse_label_map(text: str | dict | None, present: Iterable[int] | None = Non
         missing = sorted(set(mapping) - present)
         if missing and text is not None:
             raise InputError(f"label map names label {missing[0]}, which does not occur in the "
-                             f"file (labels there: {', '.join(map(str, sorted(present)))})")
+                             f"labels read (labels there: {', '.join(map(str, sorted(present)))})")
     return mapping
 
 
