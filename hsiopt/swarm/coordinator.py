@@ -6,11 +6,15 @@ INIT, publishes goal l + 1 once every live agent has finished goal l, and record
 message, so that it can report the same traces ``hsiopt run`` reports. It takes no part in the
 control loop: the agents exchange their states among themselves.
 
-It also decides who is *lost*: an agent not heard for ``lost_after`` seconds (default
-``(K + 1) deadline + 1 s``). A lost agent holds its last position in the traces; the run goes on
-without it. If it comes back (restarted with the same id, it sends JOIN again) the coordinator
-answers with a *resume* INIT -- the position where it was last seen, v = 0 and a restarted
-estimator c = q = p -- and publishes the current goal again, so it rejoins at the current goal.
+It also decides who is *lost*: an agent not heard for ``lost_after`` seconds (default ``(K + 1)
+deadline + 1 s``) while it still owes a step of the current goal. An agent that has reported the
+goal's last step is silent because it waits for the next goal, not lost: its silence counts from
+the moment that goal is published (so agents that finish early never look lost while slower ones
+catch up, e.g. after one worker's CPU stall). A lost agent holds its last position in the traces;
+the run goes on without it. If it comes back (restarted with the same id, it sends JOIN again) the
+coordinator answers with a *resume* INIT -- the position where it was last seen, v = 0 and a
+restarted estimator c = q = p -- and publishes the current goal again, so it rejoins at the current
+goal.
 """
 
 from __future__ import annotations
@@ -403,11 +407,15 @@ class Coordinator:
             self._current = l
             self._publish_goal(l)
             end = l * steps
+            # who finished goal l - 1 has waited silently for this goal: its silence starts now
+            self.last_heard[self.last_step >= end - steps - 1] = time.monotonic()
             while True:
                 self._wake.clear()
                 now = time.monotonic()
                 self._drain(now)
-                quiet = now - self.last_heard > self.lost_after
+                # silent while owing a step of goal l (one that has reported the goal's last step
+                # is waiting for the next goal, however long the others take)
+                quiet = (now - self.last_heard > self.lost_after) & (self.last_step < end - 1)
                 for agent in np.flatnonzero(quiet):
                     if agent not in self.lost:
                         self.lost.add(int(agent))
