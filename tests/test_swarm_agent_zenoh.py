@@ -1,8 +1,9 @@
 """Agents in separate processes over Zenoh on loopback: equivalence, loss, SIGKILL, rejoin, bad input.
 
 The tests use the Zenoh router named by ``HSIOPT_ZENOH_ENDPOINT`` (CI starts one, see .ci/run) or
-start their own (``python -m hsiopt.swarm.zenoh_peer``) on a free loopback port in 17447-17499.
-Without Zenoh they are skipped, except on CI (``CI=true``), where they fail.
+start their own (``python -m hsiopt.swarm.zenoh_peer``) on a free loopback port that the kernel
+picks (a fixed range collided with the other suites running on a shared machine). Without Zenoh
+they are skipped, except on CI (``CI=true``), where they fail.
 """
 
 import json
@@ -27,7 +28,6 @@ from hsiopt.swarm.launch import plan_scenario
 from hsiopt.swarm.transport import SwarmKeys, open_transport
 from hsiopt.swarm.transport import payload as wire
 
-PORTS = range(17447, 17500)
 SCENARIO = {
     "format_version": 1, "agents": 20,
     "current": {"vertices": [[0, 0], [5, 0], [2.5, 4]], "scale": 1.0, "theta_deg": 0.0,
@@ -47,14 +47,11 @@ def _unavailable(reason: str):
 
 
 def free_port() -> int:
-    for port in np.random.default_rng().permutation(list(PORTS)):
-        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-            try:
-                sock.bind(("127.0.0.1", int(port)))
-            except OSError:
-                continue
-            return int(port)
-    _unavailable("no free port in 17447-17499")
+    """A loopback TCP port free now, from the kernel's ephemeral range (it can be taken before
+    it is used: whoever listens on it retries on "Address already in use")."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
@@ -67,13 +64,18 @@ def endpoint():
         import zenoh  # noqa: F401
     except ImportError as exc:
         _unavailable(f"eclipse-zenoh is not installed ({exc})")
-    here = f"tcp/127.0.0.1:{free_port()}"
-    proc = subprocess.Popen([sys.executable, "-m", "hsiopt.swarm.zenoh_peer", "--listen", here],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    line = proc.stdout.readline()
-    if "listening" not in line:
+    for _ in range(5):  # another process may take the port between free_port() and the bind
+        here = f"tcp/127.0.0.1:{free_port()}"
+        proc = subprocess.Popen([sys.executable, "-m", "hsiopt.swarm.zenoh_peer", "--listen", here],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        if "listening" in proc.stdout.readline():
+            break
         proc.kill()
-        _unavailable(f"could not start a Zenoh router: {proc.stderr.read().strip()}")
+        problem = proc.communicate()[1].strip()
+        if "already in use" not in problem:
+            _unavailable(f"could not start a Zenoh router: {problem}")
+    else:
+        _unavailable(f"could not start a Zenoh router: {problem}")
     yield here
     proc.terminate()
     proc.wait(10)
@@ -129,30 +131,46 @@ def test_twenty_agents_in_two_processes_equal_hsiopt_run(endpoint, tmp_path):
 
 
 def test_ten_percent_loss_completes_and_reports_final_errors(tmp_path):
-    """The launcher hosts the router itself (--listen) here."""
+    """The launcher hosts the router itself (--listen) here.
+
+    With a 40 ms deadline, how many messages arrive in time depends on the machine's load (a
+    loaded CI box once saw 84 % of them in time); what is asserted holds whatever the timing.
+    """
     scenario = dict(SCENARIO, steps_per_goal=25)
     plan_path = tmp_path / "plan.json"
     plan_path.write_text(json.dumps(plan_scenario(scenario_from_dict(scenario)).to_dict()))
-    proc = subprocess.run(hsiopt("swarm", "launch", "--plan", plan_path, "--processes", 2,
-                                 "--listen", f"tcp/127.0.0.1:{free_port()}", "--drop-rate", 0.1,
-                                 "--deadline", 40, "--seed", 3, "--session", "shared", "--json"),
-                          capture_output=True, text=True, timeout=120)
+    for _ in range(5):  # another process may take the port between free_port() and the bind
+        proc = subprocess.run(hsiopt("swarm", "launch", "--plan", plan_path, "--processes", 2,
+                                     "--listen", f"tcp/127.0.0.1:{free_port()}", "--drop-rate", 0.1,
+                                     "--deadline", 40, "--seed", 3, "--session", "shared", "--json"),
+                              capture_output=True, text=True, timeout=120)
+        if "already in use" not in proc.stderr:
+            break
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
     assert np.isfinite(summary["final_formation_error"]) and summary["steps"] == 75
     assert len(summary["goal_end_formation_error"]) == 3
     totals = summary["swarm"]["totals"]
+    assert totals["rounds"] == totals["sent"] == 20 * 75  # every agent ran and sent every step
+    # n: messages that reached a receiver before its deadline, kept or lost on the link; with
+    # the late ones, each of the 20 x 19 x 75 (sender, receiver, step) messages counts once at most
     n = totals["received"] + totals["link_dropped"]
-    assert n > 0.9 * 20 * 19 * 75  # nearly every message reached its receiver's session
+    assert 0 < n and n + totals["late"] <= 20 * 19 * 75
+    # the loss model drops 10 % of the messages that reach a receiver, whichever those are
+    assert totals["link_dropped"] > 0
     assert abs(totals["link_dropped"] - 0.1 * n) < 5 * np.sqrt(n * 0.09)
     assert totals["deadline_misses"] > 0
     assert summary["swarm"]["lost_agents"] == []
 
 
 def test_sigkill_lost_agent_is_noticed_and_a_restarted_agent_rejoins(endpoint):
+    """What is asserted is counted in steps, not seconds, so that it holds on a loaded machine:
+    the replacement of agent 9 is started (and JOINs, ignored while agent 9 lives) before agent
+    9 is killed, so its interpreter start-up -- seconds under load -- does not decide where it
+    rejoins; the 0.25 s deadline (the default) keeps a slow round from looking like a dead agent."""
     scenario = dict(SCENARIO, horizon=4, steps_per_goal=50)
     plan = plan_scenario(scenario_from_dict(scenario))
-    swarm, deadline, k = f"kill-{uuid.uuid4().hex[:8]}", 0.1, 3
+    swarm, deadline, k = f"kill-{uuid.uuid4().hex[:8]}", 0.25, 3
     progress = {"goal": 0, "step": -1}
     transport = open_transport("zenoh", connect=[endpoint])
     coordinator = Coordinator(transport, swarm, plan, deadline=deadline, max_misses=k,
@@ -182,11 +200,17 @@ def test_sigkill_lost_agent_is_noticed_and_a_restarted_agent_rejoins(endpoint):
     procs = {ids: agents(ids) for ids in ("0-8", "9", "10-18", "19")}
     try:
         wait_for(lambda: progress["step"] >= 20, "step 20")
+        # agent 9's own JOINs ended with its INIT at the start: a JOIN now is its replacement's
+        replacement_joined = threading.Event()
+        keys = SwarmKeys(swarm)
+        transport.subscribe(keys.agent_status(9), lambda key, data: replacement_joined.set()
+                            if wire.message_kind(data) == wire.KIND_JOIN else None)
+        procs["9 again"] = agents("9")
+        wait_for(replacement_joined.is_set, "the replacement's JOIN")
         procs["9"].send_signal(signal.SIGKILL)
         wait_for(lambda: any(e["event"] == "lost" and e["agent"] == 9 for e in coordinator.events),
                  "agent 9 lost")
         restart_goal = progress["goal"]
-        procs["9 again"] = agents("9")
         wait_for(lambda: any(e["event"] == "rejoined" for e in coordinator.events), "agent 9 back")
         wait_for(lambda: progress["step"] >= 150, "step 150")
         procs["19"].send_signal(signal.SIGKILL)
@@ -205,7 +229,7 @@ def test_sigkill_lost_agent_is_noticed_and_a_restarted_agent_rejoins(endpoint):
     events = [(e["agent"], e["event"]) for e in trace.events if e["event"] != "joined"]
     assert events == [(9, "lost"), (9, "rejoined"), (19, "lost")]
     rejoined_at = next(e["step"] for e in trace.events if e["event"] == "rejoined")
-    assert restart_goal <= 1 + rejoined_at // 50 <= restart_goal + 1  # at the goal then current
+    assert restart_goal <= 1 + rejoined_at // 50  # after it was lost (how long after is timing)
     # everybody else ran to the end; agent 9 reported again from its rejoining step on
     others = [j for j in range(20) if j != 19]
     assert trace.reported[total - 1, others].all()
@@ -264,7 +288,11 @@ def test_coordinator_and_agents_started_separately(endpoint, tmp_path):
 
 @pytest.mark.parametrize("command", ["agent", "launch", "coordinator"])
 def test_endpoint_nobody_listens_on_is_one_line_and_status_2(tmp_path, command):
-    nobody = f"tcp/127.0.0.1:{free_port()}"
+    # a port this test holds bound but never listens on: connecting is refused, and no other
+    # process (another suite's router on a shared machine) can listen there meanwhile
+    held = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    held.bind(("127.0.0.1", 0))
+    nobody = f"tcp/127.0.0.1:{held.getsockname()[1]}"
     if command == "agent":
         argv = hsiopt("swarm", "agent", "--id", 0, "--swarm", "s", "--connect", nobody,
                       "--connect-timeout", 1)
@@ -275,10 +303,8 @@ def test_endpoint_nobody_listens_on_is_one_line_and_status_2(tmp_path, command):
         argv = hsiopt("swarm", command, "--plan", path, "--connect", nobody, "--connect-timeout", 1)
         if command == "coordinator":
             argv += ["--swarm", "s"]
-    start = time.monotonic()
-    proc = subprocess.run(argv, capture_output=True, text=True, timeout=60)
-    elapsed = time.monotonic() - start
+    with held:  # a hang fails as subprocess.TimeoutExpired, not as a wall-clock assertion
+        proc = subprocess.run(argv, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "cannot open a Zenoh session" in lines[0] and nobody in lines[0]
-    assert elapsed < 30  # the 1 s wait plus interpreter start-up (and planning) on a loaded machine
