@@ -2,7 +2,9 @@
 
 Subcommands: ``record``, ``info``, ``scan``. ``record`` stops cleanly on Ctrl-C and on SIGTERM
 (files closed, summary printed, exit status 0) and warns on stderr when the Bluetooth link delivers
-less than 90 % of what the band sends (:class:`hsiopt.myo.link.LinkHealth`).
+less than 90 % of what the band sends (:class:`hsiopt.myo.link.LinkHealth`). Its signal handlers
+are in place before the recording files exist; they only ask the copy loop to stop before its next
+block (and wake a silent Bluetooth link), so a signal never cuts a write from its count.
 
 Other modules add subcommands to this group without editing this file: a private module
 ``hsiopt/cli/_myo_<name>.py`` that defines ``register_myo(myo_subparsers)`` is discovered and
@@ -15,6 +17,8 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+import signal
+import threading
 
 from hsiopt.cli._common import add_json_flag, emit, nonnegative_int, positive_float, sample_rate
 
@@ -162,15 +166,37 @@ def _ble_source(args):
                         **options)
 
 
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM during a recording: handled like Ctrl-C (stop, close the files, summarise)."""
+class _StopOnSignal:
+    """SIGINT / SIGTERM during a recording: stop before the next block, close, summarise.
 
+    The handler raises nothing (an exception raised between a block's write and its count left
+    the metadata short of the rows on disk): it sets ``stop``, which :func:`record_source` checks
+    before every block, and closes a live source from another thread, which ends its
+    :meth:`blocks` even while the band is silent. A second signal waits for the clean close.
+    """
 
-def _on_sigterm(signum, frame):
-    import signal
+    def __init__(self, source=None):
+        self.stop = threading.Event()
+        self.source = source
+        self.signal_name: str | None = None
+        self.previous: dict = {}
 
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second one waits for the clean close
-    raise _Terminated()
+    def __call__(self, signum, frame) -> None:
+        if self.stop.is_set():
+            return
+        self.signal_name = signal.Signals(signum).name
+        self.stop.set()
+        if self.source is not None:
+            threading.Thread(target=self.source.close, name="myo-record-stop", daemon=True).start()
+
+    def install(self) -> None:
+        if threading.current_thread() is threading.main_thread():
+            self.previous = {sig: signal.signal(sig, self) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def restore(self) -> None:
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        self.previous = {}
 
 
 class _LinkWarnings:
@@ -204,9 +230,6 @@ class _LinkWarnings:
 
 
 def run_record(args) -> int:
-    import signal
-    import threading
-
     from hsiopt.errors import DeviceError, InputError
     from hsiopt.myo.recording import Recorder, record_source
     from hsiopt.myo.samples import EMG_RATE_HZ, IMU_RATE_HZ
@@ -254,7 +277,13 @@ def run_record(args) -> int:
         if args.fake_band:
             metadata.update(source="fake_band", seed=args.seed,
                             fake_radio={"loss": args.fake_loss, "interval_s": args.fake_interval})
-    recorder = Recorder(args.out_prefix, metadata, fsync=args.fsync, counters=counters)
+    stopper = _StopOnSignal(ble)
+    stopper.install()  # before the files exist: a signal from now on closes them
+    try:
+        recorder = Recorder(args.out_prefix, metadata, fsync=args.fsync, counters=counters)
+    except BaseException:
+        stopper.restore()
+        raise
     warnings = None
     if ble is not None:
         import sys
@@ -273,23 +302,19 @@ def run_record(args) -> int:
         timer = threading.Timer(seconds + _STOP_MARGIN_S, ble.close)
         timer.daemon = True
         timer.start()
-    previous_handler = None
-    if threading.current_thread() is threading.main_thread():
-        previous_handler = signal.signal(signal.SIGTERM, _on_sigterm)
     interrupted = False
     stopped_by = None
     error = None
     link = None
     try:
-        record_source(source, recorder, seconds, on_block=warnings)
-    except KeyboardInterrupt as exc:
-        interrupted = True
-        stopped_by = "SIGTERM" if isinstance(exc, _Terminated) else "SIGINT"
+        record_source(source, recorder, seconds, on_block=warnings, stop=stopper.stop)
     except DeviceError as exc:  # the band was lost for good: keep what was recorded
         error = exc
     finally:
         if timer is not None:
             timer.cancel()
+        if stopper.stop.is_set():
+            interrupted, stopped_by = True, stopper.signal_name
         final = {"interrupted": interrupted}
         if stopped_by is not None:
             final["stopped_by"] = stopped_by
@@ -298,8 +323,7 @@ def run_record(args) -> int:
             ble.close()
             final.update(ble.metadata(), link=link.as_dict(), source=metadata["source"])
         recorder.close(**final)
-        if previous_handler is not None:
-            signal.signal(signal.SIGTERM, previous_handler)
+        stopper.restore()
     summary = _read_recording(args.out_prefix).summary()
     payload = {
         "prefix": str(args.out_prefix),

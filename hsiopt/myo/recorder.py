@@ -252,14 +252,18 @@ def record_source(
     recorder: Recorder,
     seconds: float | None = None,
     on_block: Callable | None = None,
+    stop: threading.Event | None = None,
 ) -> dict[str, Any]:
     """Copy a source's blocks into ``recorder`` until it ends or ``seconds`` of samples are in.
 
-    ``seconds`` counts sample time from the first sample. Returns ``{"emg_samples",
-    "imu_samples", "duration_s"}``. The recorder is not closed.
+    ``seconds`` counts sample time from the first sample; ``stop``, once set (e.g. by a signal
+    handler), ends the copy before the next block, so no write is cut short. Returns
+    ``{"emg_samples", "imu_samples", "duration_s"}``. The recorder is not closed.
     """
     first = None
     for block in source.blocks():
+        if stop is not None and stop.is_set():
+            break
         if len(block) == 0:
             continue
         if first is None:
