@@ -18,8 +18,9 @@ with a Myo would produce, mistakes included:
 Timing (hsiopt's choices): each action starts at the script's time or when the previous action
 is over, whichever is later; a reach takes :data:`REACH_S`, then the person settles for
 :data:`SETTLE_S`, holds the gesture :data:`HOLD_S` and relaxes for :data:`RELAX_S`. The arm path
-between targets is a minimum-jerk reach (Flash & Hogan 1985); :func:`arm_path` is the one place
-that generates motion, so a richer motor-control model can replace it.
+between targets is the minimum-jerk stroke of :func:`hsiopt.myo.human.minimum_jerk` (Flash & Hogan
+1985), the human model's own; :func:`arm_path` is the one place here that generates motion, so the
+model's feedback and noise (:func:`hsiopt.myo.human.simulate_tracking`) can replace it.
 
 The pointer board: the figure (fractions 0..1 both ways) spans :data:`BOARD_M` = 0.6 m x 0.4 m
 of fingertip travel at the neutral pointing direction (the figure's centre).
@@ -160,19 +161,18 @@ def arm_path(t, actions, start=(0.5, 0.5)) -> tuple[np.ndarray, np.ndarray]:
     position, velocity : ndarray, shape (n, 2)
         Figure fractions and fractions per second.
     """
+    from hsiopt.myo.human import minimum_jerk
+
     t = np.asarray(t, dtype=float)
     position = np.tile(np.asarray(start, dtype=float), (t.size, 1))
     velocity = np.zeros_like(position)
     previous = np.asarray(start, dtype=float)
     for action in actions:
         target = np.asarray(action.target, dtype=float)
-        duration = action.reached - action.start
         moving = (t >= action.start) & (t < action.reached)
-        tau = (t[moving] - action.start) / duration
-        shape = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
-        rate = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / duration
-        position[moving] = previous + shape[:, None] * (target - previous)
-        velocity[moving] = rate[:, None] * (target - previous)
+        if moving.any():  # a zero-length reach has no samples (and no stroke)
+            position[moving], velocity[moving] = minimum_jerk(
+                previous, target, action.reached - action.start, t[moving] - action.start)
         position[t >= action.reached] = target
         velocity[t >= action.reached] = 0.0
         previous = target
