@@ -17,6 +17,7 @@ EXTRA_STUDIES = (
     "decoder_accuracy", # gesture decoding: feature sets, HMM vs per-window classifier
     "dslqr_pruning",    # switched-LQR set sizes and suboptimality vs epsilon
     "scaling",          # run time against M: fill, graph, J_CON, controller step, planning
+    "myo_link",         # Myo BLE link: lost samples and time-stamp error vs packet loss
 )
 
 ALL_STUDIES = PAPER_STUDIES + EXTRA_STUDIES
