@@ -14,20 +14,9 @@ import time
 
 import numpy as np
 import pytest
+from _gui_scenario import small_scenario
 
-SCENARIO = {
-    "format_version": 1,
-    "agents": 12,
-    "current": {"vertices": [[0, 0], [4, 0], [2, 3]], "scale": 1.0, "theta_deg": 0.0,
-                "centroid": [0.0, 0.0]},
-    "desired": {"vertices": [[0, 0], [4, 0], [4, 3], [0, 3]], "scale": 2.0, "theta_deg": 30.0,
-                "centroid": [6.0, 2.0]},
-    "horizon": 3,
-    "radii": [1.6, 3.0, 30.0],
-    "kappa": [1e6, 0.05, 2e4],
-    "steps_per_goal": 60,
-    "record_every": 10,
-}
+SCENARIO = small_scenario(steps_per_goal=60)
 CLICKS = [(0.1, 0.1), (0.7, 0.15), (0.6, 0.6), (0.2, 0.5)]
 
 
