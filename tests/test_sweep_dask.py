@@ -221,3 +221,16 @@ def _close(a, b) -> bool:
     if isinstance(a, float) and isinstance(b, float):
         return a == pytest.approx(b, rel=1e-12, abs=1e-15)
     return a == b and type(a) is type(b)
+
+
+def test_local_cluster_workers_keep_glibc_adaptive_malloc(monkeypatch):
+    """Dask's MALLOC_TRIM_THRESHOLD_ is left unset in hsiopt's local workers (engine, "Memory");
+    the BLAS thread variables Dask sets stay."""
+    from hsiopt.sweep.engine import dask_client
+
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    names = ("MALLOC_TRIM_THRESHOLD_", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+    with dask_client("local", workers=1, dashboard=None) as client:
+        seen = list(client.run(lambda: [os.environ.get(n) for n in names]).values())
+    assert seen == [[None, "1", "1"]]
+    assert "MALLOC_TRIM_THRESHOLD_" not in os.environ  # the nanny did not set it here either

@@ -17,6 +17,15 @@ and one that started with several. ``hsiopt sweep --scheduler none`` therefore s
 variables before numpy loads (:data:`WORKER_ENVIRON`); a library caller that loaded numpy already
 gets agreement to those last bits.
 
+Memory: Dask also sets ``MALLOC_TRIM_THRESHOLD_=65536`` in its workers, so that glibc hands freed
+memory back to the OS. Setting any such variable switches off glibc's adaptive mmap threshold, so
+every numpy array above 128 KiB is mapped and unmapped afresh: on a 30-agent stability point
+(matrices of a few hundred KiB) the worker's task thread took 10^4-10^5 page faults per 40 points
+against under 100 in a plain process. hsiopt's own local cluster leaves the variable unset
+(:data:`LOCAL_CLUSTER_CONFIG`; unless it is set in the environment), so glibc adapts as in the
+serial run; our sweep tasks are short and their memory small. A cluster of your own keeps its
+configuration.
+
 Resilience is Dask's own: a task whose worker dies is rescheduled on another worker (up to
 ``distributed.scheduler.allowed-failures`` times, then the point fails with ``KilledWorker``), and
 a task that raises is retried ``retries`` times. Workers need hsiopt installed; nothing else is
@@ -37,6 +46,10 @@ CONNECT_TIMEOUT = 10.0
 
 #: What Dask sets in its worker processes' environment (``distributed.nanny.pre-spawn-environ``).
 WORKER_ENVIRON = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+
+#: Dask configuration of hsiopt's local cluster (``None`` unsets a pre-spawn variable; see the
+#: module docstring, "Memory").
+LOCAL_CLUSTER_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 
 
 def describe(scheduler) -> str:
@@ -82,10 +95,11 @@ def dask_client(scheduler="local", workers: int | None = None, timeout: float = 
     from distributed import Client, LocalCluster
 
     if scheduler == "local":
+        import dask
         from dask.system import CPU_COUNT
 
         n_workers = workers or CPU_COUNT
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), dask.config.set(LOCAL_CLUSTER_CONFIG):
             warnings.simplefilter("ignore")  # "port 8787 is already in use" -> a free port is used
             cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                                    dashboard_address=dashboard,
