@@ -200,3 +200,33 @@ def test_joint_planner_refuses_what_it_cannot_finish():
 
     with pytest.raises(InputError, match="joint planner"):
         scenario(n_agents=defaults["limits.max_joint_agents"] + 1, planner="joint")
+
+
+def test_plan_equals_the_dense_reference_computation(monkeypatch):
+    """The paper's example at M = 800: the plan with the complement / envelope factorizations and
+    LAPMOD equals the one with LAPACK's dense Cholesky for every dense graph and scipy's
+    assignment: same modes, same slots, costs to rounding."""
+    import hsiopt.graphs.operating as operating
+
+    used = []
+    log_tau = operating.dense_log_tau
+
+    def recording(adjacency, degrees, method="auto"):
+        value, chosen = log_tau(adjacency, degrees, method)
+        used.append(chosen)
+        return value, chosen
+
+    case = scenario(n_agents=800)
+    monkeypatch.setattr(operating, "dense_log_tau", recording)
+    fast = case.plan()
+    assert {"envelope", "complement"} <= set(used)
+    monkeypatch.setattr(operating, "dense_log_tau",
+                        lambda adjacency, degrees, method="auto": log_tau(adjacency, degrees,
+                                                                          "dense"))
+    monkeypatch.setitem(sys.modules, "lap", None)  # scipy's sparse assignment
+    reference = case.plan()
+    assert np.array_equal(fast.modes, reference.modes)
+    assert np.allclose(fast.mode_costs, reference.mode_costs, rtol=1e-13, atol=0)
+    assert fast.cost == pytest.approx(reference.cost, rel=1e-13)
+    for a, b in zip(fast.steps, reference.steps):
+        assert np.array_equal(a.formation, b.formation)
