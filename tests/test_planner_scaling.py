@@ -230,3 +230,18 @@ def test_plan_equals_the_dense_reference_computation(monkeypatch):
     assert fast.cost == pytest.approx(reference.cost, rel=1e-13)
     for a, b in zip(fast.steps, reference.steps):
         assert np.array_equal(a.formation, b.formation)
+
+
+def test_costs_beside_the_assignments_equal_the_sequential_ones(monkeypatch):
+    """Large plans compute the operating costs on the fills in a second thread; forced on at
+    M = 700, the plan equals the sequential one (costs on the assigned formations)."""
+    import hsiopt.hid.planner as planner
+
+    case = scenario(n_agents=700)
+    sequential = case.plan()
+    monkeypatch.setattr(planner, "OVERLAP_AGENTS", 0)
+    overlapped = case.plan()
+    assert np.array_equal(overlapped.modes, sequential.modes)
+    assert np.allclose(overlapped.mode_costs, sequential.mode_costs, rtol=1e-13, atol=0)
+    for a, b in zip(overlapped.steps, sequential.steps):
+        assert np.array_equal(a.formation, b.formation)

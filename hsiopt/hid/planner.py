@@ -67,6 +67,11 @@ from hsiopt.hid.dynamics import HIDState, HIDTrajectory, hid_trajectory
 from hsiopt.hid.shapes import PolygonMatch, candidate_matches, first_invalid_polygon
 from hsiopt.matrices import square_matrix, weight_matrix
 
+#: From this M on, plan_formation computes the operating costs beside the slot assignments
+#: (a second thread; both release the GIL). Measured on 2 cores: 1.31x faster at M = 10 000, 8 %
+#: slower at M = 1500 and 0.2 s slower at M = 50 (the threads contend for the GIL).
+OVERLAP_AGENTS = 3000
+
 #: Where the mode of an interval is charged: on its target goal (hsiopt) or its start (the paper).
 COST_INDICES = ("target", "paper")
 
@@ -320,6 +325,20 @@ def intermediate_formations(states, n_agents: int, metric: str = "squared",
     return (formations, offsets) if with_offsets else formations
 
 
+def _fill_costs(states, n_agents: int, radii, kappa, measure: str) -> np.ndarray:
+    """Operating costs, shape (N + 1, m), of every S(l) filled with M agents, before the slot
+    assignment (the same positions as ``intermediate_formations``' z(l) * s(l), in fill order)."""
+    from hsiopt.hid.formation import fill_polygon
+
+    costs = []
+    for state in states:
+        fill = fill_polygon(state.vertices, n_agents)
+        raw = np.asarray(fill.slots, dtype=float) + np.asarray(fill.offset, dtype=float)
+        costs.append(operating_costs((raw - raw.mean(axis=0)) * state.scale, radii, kappa,
+                                     measure=measure))
+    return np.array(costs)
+
+
 # --------------------------------------------------------------------------- mode selection
 def _dslqr_solve(problem, method: str):
     from hsiopt.dslqr.solve import solve
@@ -555,12 +574,24 @@ def plan_formation(
                 f"the HID drives the scale to {state.scale:.3g} <= 0 at step l = {l}; "
                 "change the HID matrices A, B or the weights"
             )
-    formations, offsets = intermediate_formations(hid.states, int(n_agents), assignment,
-                                                  with_offsets=True)
-    costs = np.array([
-        operating_costs(z * state.scale, radii, kappa, measure=connectivity)
-        for state, z in zip(hid.states, formations)
-    ])
+    if n_agents >= OVERLAP_AGENTS:
+        from concurrent.futures import ThreadPoolExecutor
+
+        # The costs depend only on each formation's set of positions, not on which agent takes
+        # which slot, so for large plans they are computed on the fills beside the slot
+        # assignments (LAPACK and LAPMOD release the GIL: at M = 10 000 the 8 assignments, 14 s,
+        # run beside 37 s of costs; the whole plan 51 s -> 39 s on 2 cores at load 1).
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            pending = pool.submit(_fill_costs, hid.states, int(n_agents), radii, kappa,
+                                  connectivity)
+            formations, offsets = intermediate_formations(hid.states, int(n_agents), assignment,
+                                                          with_offsets=True)
+            costs = pending.result()
+    else:  # smaller plans: two threads only contend for the GIL (+0.2 s at M = 50, +8 % at 1500)
+        formations, offsets = intermediate_formations(hid.states, int(n_agents), assignment,
+                                                      with_offsets=True)
+        costs = np.array([operating_costs(z * state.scale, radii, kappa, measure=connectivity)
+                          for state, z in zip(hid.states, formations)])
     stage = _charged(costs, cost_index)
     modes, details = select_modes(hid, stage, A=A, B=B, Q=Q, R=R, Qf=Qf, method=dslqr_method)
     details["sequential_modes"] = modes.tolist()
