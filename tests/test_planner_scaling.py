@@ -9,6 +9,7 @@
 """
 
 import math
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -32,7 +33,13 @@ def travel(prev, slots, order, metric):
 
 @pytest.mark.parametrize("metric", ["distance", "squared"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_sparse_assignment_is_the_optimum_on_its_candidate_graph(metric, seed):
+@pytest.mark.parametrize("solver", ["lapmod", "scipy"])
+def test_sparse_assignment_is_the_optimum_on_its_candidate_graph(monkeypatch, metric, seed,
+                                                                 solver):
+    """LAPMOD (lapx) and its fallback, scipy's LAPJVsp, against linear_sum_assignment on the
+    dense cost restricted to the candidate pairs."""
+    if solver == "scipy":
+        monkeypatch.setitem(sys.modules, "lap", None)  # "import lap" raises ImportError
     rng = np.random.default_rng(seed)
     m = 120
     prev = rng.uniform(0, 10, size=(m, 2))
@@ -193,3 +200,48 @@ def test_joint_planner_refuses_what_it_cannot_finish():
 
     with pytest.raises(InputError, match="joint planner"):
         scenario(n_agents=defaults["limits.max_joint_agents"] + 1, planner="joint")
+
+
+def test_plan_equals_the_dense_reference_computation(monkeypatch):
+    """The paper's example at M = 800: the plan with the complement / envelope factorizations and
+    LAPMOD equals the one with LAPACK's dense Cholesky for every dense graph and scipy's
+    assignment: same modes, same slots, costs to rounding."""
+    import hsiopt.graphs.operating as operating
+
+    used = []
+    log_tau = operating.dense_log_tau
+
+    def recording(adjacency, degrees, method="auto"):
+        value, chosen = log_tau(adjacency, degrees, method)
+        used.append(chosen)
+        return value, chosen
+
+    case = scenario(n_agents=800)
+    monkeypatch.setattr(operating, "dense_log_tau", recording)
+    fast = case.plan()
+    assert {"envelope", "complement"} <= set(used)
+    monkeypatch.setattr(operating, "dense_log_tau",
+                        lambda adjacency, degrees, method="auto": log_tau(adjacency, degrees,
+                                                                          "dense"))
+    monkeypatch.setitem(sys.modules, "lap", None)  # scipy's sparse assignment
+    reference = case.plan()
+    assert np.array_equal(fast.modes, reference.modes)
+    assert np.allclose(fast.mode_costs, reference.mode_costs, rtol=1e-13, atol=0)
+    assert fast.cost == pytest.approx(reference.cost, rel=1e-13)
+    for a, b in zip(fast.steps, reference.steps):
+        assert np.array_equal(a.formation, b.formation)
+
+
+def test_costs_beside_the_assignments_equal_the_sequential_ones(monkeypatch):
+    """Large plans compute the operating costs on the fills in a second thread; forced on at
+    M = 700, the plan equals the sequential one (costs on the assigned formations)."""
+    import hsiopt.hid.planner as planner
+
+    case = scenario(n_agents=700)
+    sequential = case.plan()
+    monkeypatch.setattr(planner, "OVERLAP_AGENTS", 0)
+    overlapped = case.plan()
+    assert np.array_equal(overlapped.modes, sequential.modes)
+    assert np.allclose(overlapped.mode_costs, sequential.mode_costs, rtol=1e-13, atol=0)
+    for a, b in zip(overlapped.steps, sequential.steps):
+        assert np.array_equal(a.formation, b.formation)
