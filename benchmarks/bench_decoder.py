@@ -16,19 +16,11 @@ Run: ``python -m benchmarks.bench_decoder``.
 
 from __future__ import annotations
 
-import time
 import warnings
 
 import numpy as np
 
-
-def _best_of(fn, repeat: int = 5) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best
+from benchmarks._timing import best_of
 
 
 def main() -> dict:
@@ -52,7 +44,7 @@ def main() -> dict:
 
     # ---- training
     model = GestureHMM()
-    train = _best_of(lambda: GestureHMM().fit_calibration(calibration), repeat=3)
+    train = best_of(lambda: GestureHMM().fit_calibration(calibration), 3)[0]
     model.fit_calibration(calibration)
     _, Xcal = model.features(calibration)
 
@@ -60,7 +52,7 @@ def main() -> dict:
         m = hmm.GaussianHMM(5, "full", n_iter=10, random_state=0)
         m.fit(Xcal)
 
-    base_fit = _best_of(hmmlearn_fit, repeat=3)
+    base_fit = best_of(hmmlearn_fit, 3)[0]
     results["train_s"] = train
     print(f"training on 1 min calibration ({len(Xcal)} frames, {model.settings.features}/"
           f"{model.covariance_type}): {train * 1e3:8.1f} ms   target < 2000 ms: "
@@ -77,10 +69,10 @@ def main() -> dict:
         for x in X:
             decoder.step(x)
 
-    step = _best_of(steps) / len(X)
+    step = best_of(steps, 5)[0] / len(X)
     values = np.random.default_rng(0).standard_normal(5)
     n_lse = 2000  # scipy logsumexp takes ~0.2 ms a call: 2000 calls x 5 repeats = 2 s
-    lse = _best_of(lambda: [logsumexp(values) for _ in range(n_lse)]) / n_lse
+    lse = best_of(lambda: [logsumexp(values) for _ in range(n_lse)], 5)[0] / n_lse
     log_a = np.log(np.full((5, 5), 0.2))
 
     def numpy_core():  # the 5 x 5 log-sum-exp of the prediction, in bare numpy
@@ -88,11 +80,11 @@ def main() -> dict:
         top = pred.max(axis=0)
         return top + np.log(np.exp(pred - top).sum(axis=0))
 
-    core = _best_of(lambda: [numpy_core() for _ in range(n_lse)]) / n_lse
+    core = best_of(lambda: [numpy_core() for _ in range(n_lse)], 5)[0] / n_lse
     reference = model.to_hmmlearn()
     few = X[:200]
-    score = _best_of(lambda: [reference.score(few[i:i + 1]) for i in range(len(few))],
-                     repeat=3) / len(few)
+    score = best_of(lambda: [reference.score(few[i:i + 1]) for i in range(len(few))],
+                     3)[0] / len(few)
     results["forward_step_ms"] = step * 1e3
     print(f"forward step ({len(X)} frames): {step * 1e6:8.1f} us/frame   target <= 200 us: "
           f"{'met' if step <= 2e-4 else 'NOT met'}")
@@ -104,7 +96,7 @@ def main() -> dict:
           f"{step / score:5.2f}")
 
     # ---- batch filtering (held-out scoring, model selection): one forward_filter call
-    batch = _best_of(lambda: model.filter(X)) / len(X)
+    batch = best_of(lambda: model.filter(X), 5)[0] / len(X)
     results["filter_per_frame_us"] = batch * 1e6
     print(f"batch filter of the same {len(X)} frames (hmmlearn's forward pass in 64-frame calls): "
           f"{batch * 1e6:8.2f} us/frame   ratio to the online step {batch / step:5.3f}")
@@ -119,7 +111,7 @@ def main() -> dict:
             for _, x in s.push(p):
                 d.step(x)
 
-    full = _best_of(stream, repeat=3)
+    full = best_of(stream, 3)[0]
     seconds = len(live) / model.settings.rate
     results["stream_s_per_min"] = full / seconds * 60
     print(f"streaming {seconds:g} s of EMG in 2-sample packets (features + forward): "

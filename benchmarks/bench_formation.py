@@ -7,9 +7,9 @@ single membership test of the answer, which any fill must at least pay once.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
+
+from benchmarks._timing import best_of
 
 TARGET_SECONDS = 1.0
 M = 100_000
@@ -30,14 +30,6 @@ def _star(n: int = 200, seed: int = 0) -> np.ndarray:
     return np.column_stack([radii * np.cos(angles), radii * np.sin(angles)])
 
 
-def _best_of(func, repeats: int = 3) -> tuple[float, object]:
-    best, out = float("inf"), None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = func()
-        best = min(best, time.perf_counter() - start)
-    return best, out
-
 
 def main() -> dict:
     import shapely
@@ -54,8 +46,8 @@ def main() -> dict:
         shapely.prepare(polygon)
         lo, hi = np.min(vertices, axis=0), np.max(vertices, axis=0)
         sample = np.random.default_rng(1).uniform(lo, hi, size=(M, 2))
-        t_base, _ = _best_of(lambda p=polygon, s=sample: shapely.contains_xy(p, s[:, 0], s[:, 1]))
-        t_fill, fill = _best_of(lambda v=vertices: fill_polygon(v, M))
+        t_base, _ = best_of(lambda p=polygon, s=sample: shapely.contains_xy(p, s[:, 0], s[:, 1]), 3)
+        t_fill, fill = best_of(lambda v=vertices: fill_polygon(v, M), 3)
         assert fill.slots.shape == (M, 2), fill.slots.shape  # exactly M slots, as the target asks
         met = t_fill < TARGET_SECONDS
         results[name] = {"fill_s": t_fill, "baseline_s": t_base, "ratio": t_fill / t_base, "met": met,

@@ -11,18 +11,9 @@ Run: ``python -m benchmarks.bench_myo_link``.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
-
-def _best_of(fn, repeat: int = 5) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best
+from benchmarks._timing import best_of
 
 
 def main() -> dict:
@@ -49,8 +40,8 @@ def main() -> dict:
             clock.push(a, 2, None)
         clock.flush()
 
-    t_new = _best_of(current)
-    t_old = _best_of(legacy)
+    t_new = best_of(current, 5)[0]
+    t_old = best_of(legacy, 5)[0]
     per_new = 1e6 * t_new / len(kept)
     per_old = 1e6 * t_old / len(kept)
     results = {

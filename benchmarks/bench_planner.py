@@ -29,16 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks._timing import best_of
+
 ROOT = Path(__file__).resolve().parents[1]
 
-
-def _best_of(fn, repeat, *args, **kwargs):
-    best, out = np.inf, None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        out = fn(*args, **kwargs)
-        best = min(best, time.perf_counter() - start)
-    return best, out
 
 
 def _plan_process(agents: int, folder: str, root: Path = ROOT) -> float:
@@ -118,8 +112,8 @@ def parts() -> None:
     for l in (1, 2):
         prev, slots = worlds[l - 1], worlds[l]
         cost = cdist(prev, slots, "sqeuclidean")
-        t_sparse, sparse = _best_of(assign_slots, 3, prev, slots, "squared", method="sparse")
-        t_dense, dense = _best_of(assign_slots, 1, prev, slots, "squared", method="dense")
+        t_sparse, sparse = best_of(assign_slots, 3, prev, slots, "squared", method="sparse")
+        t_dense, dense = best_of(assign_slots, 1, prev, slots, "squared", method="dense")
         rows = np.arange(1500)
         gap = cost[rows, sparse].sum() / cost[rows, dense].sum() - 1
         print(f"assignment l = {l}, M = 1500 (squared): sparse {t_sparse:.3f} s, dense "
@@ -127,17 +121,17 @@ def parts() -> None:
               f"dense optimum, {np.mean(sparse != dense):.0%} of agents take another slot")
     points = worlds[1] - worlds[1].mean(axis=0)
     for nu in (10.0, 40.0):
-        t_new, new = _best_of(operating_costs, 3, points, [nu], case.kappa)
-        t_old, old = _best_of(lambda r=nu: operating_cost(disk_graph(points, r), case.kappa), 3)
+        t_new, new = best_of(operating_costs, 3, points, [nu], case.kappa)
+        t_old, old = best_of(lambda r=nu: operating_cost(disk_graph(points, r), case.kappa), 3)
         print(f"J_CON + J_COM, M = 1500, nu = {nu:g} at l = 1 ({disk_graph(points, nu).n_edges} "
               f"edges): {t_new:.3f} s (KD-tree count, dense LAPACK or closed form) vs disk_graph + "
               f"SuperLU {t_old:.3f} s; |difference| {abs(new[0] - old):.2e}")
     small = load_scenario(ROOT / "examples" / "scenario_paper.json")
     plan = small.plan()
     costs = plan.mode_costs[1:]
-    t_base, base = _best_of(lambda: np.argmin(costs, axis=1), 20)
+    t_base, base = best_of(lambda: np.argmin(costs, axis=1), 20)
     for method in ("pruned", "exact", "brute"):
-        t, (modes, _) = _best_of(select_modes, 1, plan.hid, costs, method=method)
+        t, (modes, _) = best_of(select_modes, 1, plan.hid, costs, method=method)
         print(f"dslqr {method:6s} (M = 50, N = 8): {t:.3f} s, modes equal to the per-step argmin: "
               f"{np.array_equal(modes, base)}")
 
