@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 import pytest
-from _gui_scenario import small_scenario
+from _scenarios import small_scenario
 
 from hsiopt.cli import main
 

@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from _gui_scenario import small_scenario
+from _scenarios import small_scenario
 from scipy.optimize import minimize
 
 from hsiopt.errors import InputError, PolygonError

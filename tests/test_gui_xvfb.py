@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 import pytest
-from _gui_scenario import small_scenario
+from _scenarios import small_scenario
 
 SCENARIO = small_scenario(steps_per_goal=60)
 CLICKS = [(0.1, 0.1), (0.7, 0.15), (0.6, 0.6), (0.2, 0.5)]

@@ -6,29 +6,14 @@ import sys
 
 import numpy as np
 import pytest
+from _scenarios import small_scenario
 
 from hsiopt.cli import main
 from hsiopt.errors import FileFormatError, InputError, PolygonError, ProblemError
 from hsiopt.scenario import load_scenario, scenario_from_dict
 
-SMALL = {
-    "format_version": 1,
-    "agents": 12,
-    "current": {"vertices": [[0, 0], [4, 0], [2, 3]], "scale": 1.0, "theta_deg": 0.0,
-                "centroid": [0.0, 0.0]},
-    "desired": {"vertices": [[0, 0], [4, 0], [4, 3], [0, 3]], "scale": 2.0, "theta_deg": 30.0,
-                "centroid": [6.0, 2.0]},
-    "horizon": 3,
-    "hid": {"Q": 1, "R": 100, "Qf": 1500},
-    "radii": [1.6, 3.0, 30.0],
-    "kappa": [1e6, 0.05, 2e4],
-    "alpha": 0.15,
-    "kp": 0.03,
-    "steps_per_goal": 40,
-    "planner": "sequential",
-    "seed": 0,
-    "record_every": 10,
-}
+SMALL = small_scenario(hid={"Q": 1, "R": 100, "Qf": 1500}, alpha=0.15, kp=0.03,
+                       planner="sequential", seed=0)
 
 
 def write(tmp_path, data, name="s.json"):

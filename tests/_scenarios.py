@@ -1,4 +1,4 @@
-"""The small scenario the GUI tests run: 12 agents, triangle to rectangle, three radii."""
+"""The small scenario the GUI and interpreter tests run: 12 agents, triangle to rectangle, three radii."""
 
 import copy
 
