@@ -13,6 +13,7 @@ from hsiopt.errors import FileFormatError, InputError
 from hsiopt.myo import gesture_selection as sel
 from hsiopt.myo.features import FeatureSettings
 from hsiopt.myo.gesture_decoder import forward_filter
+from hsiopt.myo.gesture_selection import FEATURE_CANDIDATES
 from hsiopt.myo.gestures import (
     GestureDecoder,
     GestureHMM,
@@ -308,7 +309,8 @@ def test_baum_welch_kept_exactly_when_it_helps_the_heldout_folds():
         candidates = m.training_["selection"]["candidates"]
         bw_candidate = [c for c in candidates if c["baum_welch"]]
         assert len(bw_candidate) == 1
-        keys = ("covariance_type", "shrinkage", "self_transition", "emission_weight")
+        keys = ("features", "covariance_type", "shrinkage", "self_transition",
+                "emission_weight")
         supervised = next(c["heldout_accuracy"] for c in candidates if not c["baum_welch"]
                           and all(c[k] == bw_candidate[0][k] for k in keys))
         bw = [bw_candidate[0]["heldout_accuracy"]]
@@ -368,8 +370,10 @@ def test_save_load_roundtrip(model, tmp_path, session):
     model.save(path)
     data = json.loads(path.read_text())
     assert data["format_version"] == 2 and data["gestures"] == list(GESTURES)
-    assert data["feature_settings"] == {"features": "logvar", "window_s": 0.5, "shift_s": 0.1,
-                                        "rate": 200.0}
+    # features="auto" (the default) stores the chosen candidate, not "auto"
+    assert model.settings.features in FEATURE_CANDIDATES
+    assert data["feature_settings"] == {"features": model.settings.features, "window_s": 0.5,
+                                        "shift_s": 0.1, "rate": 200.0}
     loaded = load_model(path)
     _, live, _ = synthesize_emg(random_schedule(10.0, 1), seed=2, session=session)
     a, b = model.decode(live), loaded.decode(live)

@@ -179,8 +179,11 @@ def _add_model_options(parser) -> None:
                         help="the paper's decoder: mean_std features, diagonal covariance, 1 s / "
                              "0.2 s windows, Baum-Welch always, untempered forward recursion")
     parser.add_argument("--features", default=None,
-                        help="feature set: logvar (default), mean_std (the paper's), mav, rms, wl, "
-                             "mav_wl, logvar_wl or a '+'-list of mean,std,var,mav,rms,wl,logvar")
+                        help="feature set: auto (default: log-variance over the whole window "
+                             "or its last 0.4/0.3/0.2 s, chosen on held-out repetitions), "
+                             "logvar, mean_std (the paper's), mav, rms, wl, mav_wl, logvar_wl, "
+                             "or a '+'-list of mean,std,var,mav,rms,wl,logvar,... each "
+                             "optionally @SECONDS (over the window's last SECONDS: logvar@0.3)")
     parser.add_argument("--covariance", choices=("auto", "tied", "full", "diag"), default=None,
                         help="emission covariance (auto: chosen on held-out repetitions)")
     parser.add_argument("--shrinkage", type=_shrinkage, default=None,
@@ -218,7 +221,7 @@ def _model_factory(args):
         GestureHMM.paper(rate=args.rate)
         return lambda: GestureHMM.paper(rate=args.rate)
     bw = {"auto": "auto", "always": True, "never": False, None: "auto"}[args.baum_welch]
-    kwargs = dict(features=args.features or "logvar", window_s=args.window or 0.5,
+    kwargs = dict(features=args.features or "auto", window_s=args.window or 0.5,
                   shift_s=args.shift or 0.1, rate=args.rate,
                   covariance_type=args.covariance or "auto",
                   shrinkage="auto" if args.shrinkage is None else args.shrinkage,

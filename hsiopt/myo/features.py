@@ -51,9 +51,11 @@ __all__ = [
     "FeatureSettings",
     "FeatureStream",
     "emg_features",
+    "feature_columns",
     "feature_names",
     "log_covariance",
     "parse_feature_set",
+    "split_token",
 ]
 
 BASE_FEATURES = ("mean", "std", "var", "mav", "rms", "wl", "logvar", "zc", "ssc", "logcov")
@@ -78,33 +80,74 @@ _QUANTISATION_VAR = 1.0 / 12.0
 
 
 def parse_feature_set(features: str) -> tuple[str, ...]:
-    """Resolve a feature-set name (``"mean_std"``) or ``"a+b+..."`` into base feature names."""
+    """Resolve a feature-set name (``"mean_std"``) or ``"a+b+..."`` into feature tokens.
+
+    A token is a base feature (``"logvar"``) or a base feature over the last ``S`` seconds of the
+    window (``"logvar@0.2"``, see the module docstring); tokens come back normalised
+    (``"logvar@0.20"`` -> ``"logvar@0.2"``).
+    """
     if not isinstance(features, str) or not features.strip():
         raise InputError("feature set must be a non-empty name such as 'mean_std' or 'mav+wl'")
     text = features.strip().lower()
     if text in FEATURE_SETS:
         return FEATURE_SETS[text]
-    parts = tuple(p.strip() for p in text.split("+"))
-    unknown = [p for p in parts if p not in BASE_FEATURES]
-    if unknown:
-        raise InputError(
-            f"unknown feature {unknown[0]!r}; use one of {', '.join(FEATURE_SETS)} or a '+'-list "
-            f"of {', '.join(BASE_FEATURES)}"
-        )
+    parts = tuple(_normalise_token(p.strip(), features) for p in text.split("+"))
     if len(set(parts)) != len(parts):
         raise InputError(f"feature set {features!r} repeats a feature")
     return parts
 
 
+def _normalise_token(token: str, features: str) -> str:
+    base, sep, seconds = token.partition("@")
+    if base not in BASE_FEATURES:
+        raise InputError(
+            f"unknown feature {base!r}; use one of {', '.join(FEATURE_SETS)} or a '+'-list "
+            f"of {', '.join(BASE_FEATURES)} (each optionally @SECONDS: over the window's last "
+            "SECONDS)"
+        )
+    if not sep:
+        return base
+    try:
+        value = float(seconds)
+    except ValueError:
+        value = float("nan")
+    if not (np.isfinite(value) and value > 0):
+        raise InputError(f"feature {token!r} in {features!r}: the sub-window after '@' must be a "
+                         "number of seconds > 0")
+    return f"{base}@{value:g}"
+
+
+def split_token(token: str) -> tuple[str, float | None]:
+    """``"logvar@0.2"`` -> ``("logvar", 0.2)``; ``"logvar"`` -> ``("logvar", None)`` (the whole
+    window)."""
+    base, _, seconds = token.partition("@")
+    return base, (float(seconds) if seconds else None)
+
+
 def feature_names(features: str, channels: int = EMG_CHANNELS) -> list[str]:
-    """Column names of a feature vector, e.g. ``["mean_0", ..., "std_7"]``."""
+    """Column names of a feature vector, e.g. ``["mean_0", ..., "std_7"]`` (``"logvar@0.2_3"``
+    for channel 3 of a sub-window feature)."""
     names = []
-    for name in parse_feature_set(features):
-        if name in MATRIX_FEATURES:
-            names += [f"{name}_{i}{j}" for i in range(channels) for j in range(i, channels)]
+    for token in parse_feature_set(features):
+        if split_token(token)[0] in MATRIX_FEATURES:
+            names += [f"{token}_{i}{j}" for i in range(channels) for j in range(i, channels)]
         else:
-            names += [f"{name}_{c}" for c in range(channels)]
+            names += [f"{token}_{c}" for c in range(channels)]
     return names
+
+
+def feature_columns(features: str, within: str) -> np.ndarray:
+    """Column indices of feature set ``features`` inside the vectors of feature set ``within``.
+
+    Raises ``InputError`` if ``within`` lacks a feature of ``features``.
+    """
+    names = feature_names(within)
+    index = {name: i for i, name in enumerate(names)}
+    wanted = feature_names(features)
+    missing = [n for n in wanted if n not in index]
+    if missing:
+        raise InputError(f"feature set {within!r} has no column {missing[0]!r} of {features!r}")
+    return np.array([index[n] for n in wanted], dtype=int)
 
 
 #: Largest window or shift, in samples (a week at 200 Hz is 1.2e8).
@@ -146,6 +189,18 @@ class FeatureSettings:
                                  f"{MAX_WINDOW_SAMPLES:g}")
         if self.window_samples < 2:
             raise InputError("the window must hold at least 2 samples")
+        for token in parse_feature_set(self.features):
+            w = self.sub_window_samples(token)
+            if not 2 <= w <= self.window_samples:
+                raise InputError(f"feature {token!r}: its sub-window holds {w} samples at "
+                                 f"{self.rate:g} Hz; it needs 2 .. {self.window_samples} (the "
+                                 "window)")
+
+    def sub_window_samples(self, token: str) -> int:
+        """Samples a feature token is computed over: the last ``round(S * rate)`` of the window
+        for ``"name@S"``, the whole window ``W`` otherwise."""
+        seconds = split_token(token)[1]
+        return self.window_samples if seconds is None else int(round(seconds * self.rate))
 
     @property
     def window_samples(self) -> int:
@@ -160,8 +215,8 @@ class FeatureSettings:
     @property
     def n_features(self) -> int:
         """Length of one feature vector."""
-        return sum(MATRIX_FEATURES.get(name, EMG_CHANNELS)
-                   for name in parse_feature_set(self.features))
+        return sum(MATRIX_FEATURES.get(split_token(token)[0], EMG_CHANNELS)
+                   for token in parse_feature_set(self.features))
 
     def n_frames(self, n_samples: int) -> int:
         """Number of complete windows in ``n_samples`` samples."""
@@ -190,13 +245,16 @@ def log_covariance(cov: np.ndarray) -> np.ndarray:
     return logm[:, _TRIU[0], _TRIU[1]] * _TRIU_SCALE
 
 
-def _finish(parts: tuple[str, ...], W: int, sums: dict) -> np.ndarray:
-    """Feature vectors from window sums (each (k, 8); ``xx``: (k, 8, 8))."""
-    s1, s2 = sums["x"], sums["x2"]
-    mean = s1 / W
-    var = np.maximum(s2 / W - mean * mean, 0.0)
+def _finish(parts: tuple[str, ...], settings: FeatureSettings, sums: dict) -> np.ndarray:
+    """Feature vectors from window sums: ``sums[(term, w)]`` is the sum of a term over the last
+    ``w`` samples of each window, shape (k, 8) (``"xx"``: (k, 8, 8))."""
     out = []
-    for name in parts:
+    for token in parts:
+        name = split_token(token)[0]
+        w = settings.sub_window_samples(token)
+        s1, s2 = sums[("x", w)], sums[("x2", w)]
+        mean = s1 / w
+        var = np.maximum(s2 / w - mean * mean, 0.0)
         if name == "mean":
             out.append(mean)
         elif name == "std":
@@ -204,17 +262,17 @@ def _finish(parts: tuple[str, ...], W: int, sums: dict) -> np.ndarray:
         elif name == "var":
             out.append(var)
         elif name == "mav":
-            out.append(sums["abs"] / W)
+            out.append(sums[("abs", w)] / w)
         elif name == "rms":
-            out.append(np.sqrt(s2 / W))
+            out.append(np.sqrt(s2 / w))
         elif name == "wl":
-            out.append(sums["dabs"] / (W - 1))
+            out.append(sums[("dabs", w)] / (w - 1))
         elif name == "zc":
-            out.append(sums["zc"] / (W - 1))
+            out.append(sums[("zc", w)] / (w - 1))
         elif name == "ssc":
-            out.append(sums["ssc"] / max(W - 2, 1))
+            out.append(sums[("ssc", w)] / max(w - 2, 1))
         elif name == "logcov":
-            cov = sums["xx"] / W - mean[:, :, None] * mean[:, None, :]
+            cov = sums[("xx", w)] / w - mean[:, :, None] * mean[:, None, :]
             out.append(log_covariance(cov))
         else:  # logvar
             out.append(np.log(var + _QUANTISATION_VAR))
@@ -224,27 +282,37 @@ def _finish(parts: tuple[str, ...], W: int, sums: dict) -> np.ndarray:
 def _sample_terms(x: np.ndarray, parts: tuple[str, ...]) -> dict:
     """Per-sample (or per-pair) terms whose window sums :func:`_finish` needs, and the number of
     terms each window holds beyond its first sample (0 for x, 1 for differences, 2 for SSC)."""
+    bases = {split_token(token)[0] for token in parts}
     terms = {"x": (x, 0), "x2": (x * x, 0)}
-    if "mav" in parts:
+    if "mav" in bases:
         terms["abs"] = (np.abs(x), 0)
-    if "wl" in parts:
+    if "wl" in bases:
         terms["dabs"] = (np.abs(np.diff(x, axis=0)), 1)
-    if "zc" in parts:
+    if "zc" in bases:
         terms["zc"] = ((x[:-1] * x[1:] < 0).astype(float), 1)
-    if "ssc" in parts:
+    if "ssc" in bases:
         terms["ssc"] = (((x[1:-1] - x[:-2]) * (x[1:-1] - x[2:]) > 0).astype(float), 2)
-    if "logcov" in parts:
+    if "logcov" in bases:
         terms["xx"] = ((x[:, :, None] * x[:, None, :]).reshape(x.shape[0], -1), 0)
     return terms
 
 
-def _window_sums(terms: dict, starts: np.ndarray, W: int) -> dict:
+def _sub_windows(parts: tuple[str, ...], settings: FeatureSettings) -> list[int]:
+    """The distinct window lengths (samples, counted back from the window's end) the tokens use."""
+    return sorted({settings.sub_window_samples(token) for token in parts})
+
+
+def _window_sums(terms: dict, starts: np.ndarray, W: int, lengths: list[int]) -> dict:
+    """Sums of every term over the last ``w`` samples of each window, for each ``w`` in
+    ``lengths``: the terms of samples ``start + W - w .. start + W - 1`` (a difference or SSC term
+    counts when all its samples are inside)."""
     out = {}
     for key, (values, short) in terms.items():
         c = np.zeros((values.shape[0] + 1, values.shape[1]))
         np.cumsum(values, axis=0, out=c[1:])
-        sums = c[starts + W - short] - c[starts]
-        out[key] = sums.reshape(-1, EMG_CHANNELS, EMG_CHANNELS) if key == "xx" else sums
+        for w in lengths:
+            sums = c[starts + W - short] - c[starts + W - w]
+            out[(key, w)] = sums.reshape(-1, EMG_CHANNELS, EMG_CHANNELS) if key == "xx" else sums
     return out
 
 
@@ -301,9 +369,9 @@ def emg_features(
     parts = parse_feature_set(settings.features)
     starts = np.arange(k) * S
 
-    sums = _window_sums(_sample_terms(x, parts), starts, W)
+    sums = _window_sums(_sample_terms(x, parts), starts, W, _sub_windows(parts, settings))
     t = (starts + W) / settings.rate
-    return t, _finish(parts, W, sums)
+    return t, _finish(parts, settings, sums)
 
 
 class FeatureStream:
@@ -333,6 +401,7 @@ class FeatureStream:
             raise InputError("pass either settings or keyword fields, not both")
         self.settings = settings
         self._parts = parse_feature_set(settings.features)
+        self._lengths = _sub_windows(self._parts, settings)
         self._W = settings.window_samples
         self._S = settings.shift_samples
         capacity = self._W + 4 * self._S + 256
@@ -377,12 +446,14 @@ class FeatureStream:
         while self._next_start + W <= self._offset + self._fill:
             a = self._next_start - self._offset
             window = self._buffer[a:a + W]
-            sums = {key: values.sum(axis=0, keepdims=True)
-                    for key, (values, _) in _sample_terms(window, self._parts).items()}
-            if "xx" in sums:
-                sums["xx"] = sums["xx"].reshape(1, EMG_CHANNELS, EMG_CHANNELS)
+            sums = {}
+            for key, (values, _) in _sample_terms(window, self._parts).items():
+                for w in self._lengths:  # the last w samples: the last rows of every term
+                    total = values[W - w:].sum(axis=0, keepdims=True)
+                    sums[(key, w)] = (total.reshape(1, EMG_CHANNELS, EMG_CHANNELS)
+                                      if key == "xx" else total)
             t = (self._next_start + W) / self.settings.rate
-            out.append((t, _finish(self._parts, W, sums)[0]))
+            out.append((t, _finish(self._parts, self.settings, sums)[0]))
             self._next_start += self._S
         return out
 

@@ -30,7 +30,7 @@ import numpy as np
 
 from hsiopt.errors import InputError
 from hsiopt.myo import gesture_selection as sel
-from hsiopt.myo.features import FeatureSettings, emg_features
+from hsiopt.myo.features import FeatureSettings, emg_features, feature_columns
 from hsiopt.myo.gestures import (
     GestureHMM,
     balanced_accuracy,
@@ -138,7 +138,7 @@ def cross_validate(emgs: Sequence[np.ndarray], labels: Sequence[np.ndarray],
     if n_folds < 2:
         raise InputError("cannot form 2 folds: every gesture needs a repetition to hold out")
     probe = make_model()
-    data = _prepare(emgs, labels, probe.settings, probe.guard_s, fold_samples)
+    data = _prepare(emgs, labels, probe.training_settings, probe.guard_s, fold_samples)
     lda_data = _prepare(emgs, labels, LDA_SETTINGS, probe.guard_s, fold_samples) \
         if baseline else None
     confusion = np.zeros((N_STATES, N_STATES), dtype=int)
@@ -157,7 +157,8 @@ def cross_validate(emgs: Sequence[np.ndarray], labels: Sequence[np.ndarray],
         model.fit_frames(X, np.concatenate([c for _, c, _ in parts]),
                          np.concatenate([t for _, _, t in parts]),
                          lengths=[len(x) for x, _, _ in parts])
-        decoded, windowed, truth, events = _decode_heldout(model, data, f)
+        columns = feature_columns(model.settings.features, probe.training_settings.features)
+        decoded, windowed, truth, events = _decode_heldout(model, data, f, columns)
         known = truth >= 0
         if not known.any():
             continue
@@ -204,15 +205,17 @@ def _training_parts(data, fold):
     return parts
 
 
-def _decode_heldout(model, data, fold):
-    """Decoded, per-window and true states of the held-out frames, and event counts
-    ``(decoded spurious onsets, per-window spurious onsets, decoded missed gestures)``."""
+def _decode_heldout(model, data, fold, columns):
+    """Decoded, per-window and true states of the held-out frames (the model reads ``columns``
+    of the prepared frames), and event counts ``(decoded spurious onsets, per-window spurious
+    onsets, decoded missed gestures)``."""
     decoded, windowed, truth = [], [], []
     spurious = spurious_window = missed = 0
     for X, _, tr, centre, _ in data:
         for a, b in sel.segments(centre == fold, np.zeros(centre.size, dtype=int)):
-            log_b = model.log_emission(X[a:b])
-            decoded.append(model.filter(X[a:b]).argmax(axis=1))
+            frames = X[a:b][:, columns]
+            log_b = model.log_emission(frames)
+            decoded.append(model.filter(frames).argmax(axis=1))
             windowed.append(log_b.argmax(axis=1))
             truth.append(tr[a:b])
             s_dec, m_dec = sel.event_errors(decoded[-1], truth[-1])

@@ -14,6 +14,9 @@ the candidate was *not* fitted to:
   within-class covariance, as LDA), ``"full"`` (one per state) or ``"diag"``; full and tied ones
   shrunk by scikit-learn's Ledoit-Wolf or OAS estimator (the shrinkage intensity is estimated from
   the data, toward a scaled identity), plus a variance floor.
+* **Features** (``features="auto"``, :data:`FEATURE_CANDIDATES`): the time scale of the
+  per-channel log-variance -- the whole window or its last part -- on the same frames; every
+  candidate's columns come from one pass (:func:`feature_union`).
 * **Forward filter** (:func:`batched_forward`): the HMM's filtering recursion
   (:func:`hsiopt.myo.gesture_decoder.forward_filter`, hmmlearn's forward pass) for many
   ``(self_transition, emission_weight)`` pairs, with the order-free transition matrix (``p`` on
@@ -48,6 +51,23 @@ SHRINKAGE_METHODS = ("ledoit_wolf", "oas")
 SELF_TRANSITIONS = (0.2, 0.5, 0.8, 0.9, 0.95, 0.98)
 #: Emission-weight (tempering) candidates; 1 is the textbook HMM.
 EMISSION_WEIGHTS = (1.0, 0.5, 0.2, 0.1)
+#: Feature-set candidates of ``features="auto"`` (simplest first): per-channel log-variance over
+#: the whole window, or over its last 0.4 / 0.3 / 0.2 s (the same frames, times and labels: a
+#: shorter scale reacts sooner to a gesture change, and the forward recursion absorbs its noise),
+#: or the whole window and its last 0.2 s side by side (multi-scale). A regular grid of ours.
+FEATURE_CANDIDATES = ("logvar", "logvar@0.4", "logvar@0.3", "logvar@0.2", "logvar+logvar@0.2")
+
+
+def feature_union(candidates: Sequence[str]) -> str:
+    """One feature set holding every feature of ``candidates`` (first-seen order), so that one
+    pass over the EMG gives every candidate's columns
+    (:func:`hsiopt.myo.features.feature_columns`)."""
+    from hsiopt.myo.features import parse_feature_set
+
+    tokens: list[str] = []
+    for features in candidates:
+        tokens += [t for t in parse_feature_set(features) if t not in tokens]
+    return "+".join(tokens)
 _LOG_2PI = math.log(2.0 * math.pi)
 
 
@@ -292,7 +312,8 @@ def event_errors(decoded: np.ndarray, truth: np.ndarray) -> tuple[int, int]:
     return len(dec) - len(detecting), missed
 
 
-def choose_candidate(accuracy: Sequence[float], spurious: Sequence[int], n_frames: int) -> int:
+def choose_candidate(accuracy: Sequence[float], spurious: Sequence[int], n_frames: int,
+                     log_score: Sequence[float] | None = None) -> int:
     """Index of the chosen candidate by the one-standard-error rule (module docstring).
 
     Parameters
@@ -303,12 +324,16 @@ def choose_candidate(accuracy: Sequence[float], spurious: Sequence[int], n_frame
         Held-out spurious onsets per candidate.
     n_frames : int
         Held-out frames the accuracies are over (for the binomial standard error).
+    log_score : sequence of float, optional
+        Held-out mean log posterior probability of the true gesture per candidate (a proper
+        scoring rule): breaks ties of spurious onsets and accuracy before the candidate order.
     """
     acc = np.asarray(accuracy, dtype=float)
+    score = np.zeros(acc.size) if log_score is None else np.asarray(log_score, dtype=float)
     best = float(acc.max())
     se = math.sqrt(max(best * (1.0 - best), 0.0) / max(int(n_frames), 1))
     eligible = np.flatnonzero(acc >= best - se - 1e-12)
-    return int(min(eligible, key=lambda i: (spurious[i], -acc[i], i)))
+    return int(min(eligible, key=lambda i: (spurious[i], -acc[i], -score[i], i)))
 
 
 # ------------------------------------------------------------------------------------- folds

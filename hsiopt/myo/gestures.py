@@ -39,6 +39,7 @@ Models are saved as JSON (:meth:`GestureHMM.save`, :func:`load_model`), never pi
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import os
@@ -50,7 +51,7 @@ import numpy as np
 
 from hsiopt.errors import FileFormatError, InputError
 from hsiopt.myo import gesture_selection as sel
-from hsiopt.myo.features import FeatureSettings, emg_features
+from hsiopt.myo.features import FeatureSettings, emg_features, feature_columns
 from hsiopt.myo.gesture_decoder import GestureDecoder, forward_filter
 from hsiopt.myo.samples import EMG_RATE_HZ, GESTURES
 
@@ -345,8 +346,11 @@ class GestureHMM:
     Parameters
     ----------
     features : str
-        Feature set (:mod:`hsiopt.myo.features`). Default ``"logvar"`` (per-channel log-variance;
-        our choice, see docs/gestures.md); the paper's is ``"mean_std"``.
+        Feature set (:mod:`hsiopt.myo.features`), or ``"auto"`` (default): chosen on held-out
+        folds among :data:`hsiopt.myo.gesture_selection.FEATURE_CANDIDATES`, per-channel
+        log-variance over the whole window or its last 0.4 / 0.3 / 0.2 s, or the window and its
+        last 0.2 s side by side (our choices, see docs/gestures.md; every candidate has the same
+        frames, frame times and labels). The paper's is ``"mean_std"``.
     window_s, shift_s : float
         Window length and shift, s. Default 0.5 s and 0.1 s (ours; the paper's 1 s / 0.2 s
         straddle a gesture change in twice as many frames).
@@ -380,7 +384,7 @@ class GestureHMM:
 
     def __init__(
         self,
-        features: str = "logvar",
+        features: str = "auto",
         window_s: float = 0.5,
         shift_s: float = 0.1,
         rate: float = EMG_RATE_HZ,
@@ -393,8 +397,17 @@ class GestureHMM:
         guard_s: float = 0.25,
         selection_rule: str = "one_se",
     ):
-        self.settings = FeatureSettings(features=features, window_s=window_s, shift_s=shift_s,
-                                        rate=rate)
+        if not isinstance(features, str):
+            raise InputError(f"features must be a feature-set name or 'auto', got {features!r}")
+        self.feature_set = features.strip().lower()
+        self.feature_candidates = (sel.FEATURE_CANDIDATES if self.feature_set == "auto"
+                                   else (features,))
+        #: The frames training reads (with ``features="auto"``: every candidate's columns).
+        self.training_settings = FeatureSettings(
+            features=sel.feature_union(self.feature_candidates), window_s=window_s,
+            shift_s=shift_s, rate=rate)
+        #: The frames the model reads: ``training_settings`` until trained, then the chosen set.
+        self.settings = self.training_settings
         if covariance_type not in ("auto",) + sel.COVARIANCE_TYPES:
             raise InputError(f"covariance_type must be 'auto', 'tied', 'full' or 'diag', got "
                              f"{covariance_type!r}")
@@ -510,7 +523,7 @@ class GestureHMM:
         -------
         self
         """
-        t, X = emg_features(emg, self.settings)
+        t, X = emg_features(emg, self.training_settings)
         if isinstance(start_s, str):
             if start_s != "auto":
                 raise InputError(f"start must be a number of seconds or 'auto', got {start_s!r}")
@@ -539,8 +552,8 @@ class GestureHMM:
         y = np.asarray(sample_labels)
         if y.shape != (emg.shape[0],):
             raise InputError(f"{y.shape[0] if y.ndim else 0} labels for {emg.shape[0]} samples")
-        _, X = emg_features(emg, self.settings)
-        clean, truth = sample_frame_labels(y, self.settings, self.guard_s)
+        _, X = emg_features(emg, self.training_settings)
+        clean, truth = sample_frame_labels(y, self.training_settings, self.guard_s)
         self._fit(X, clean, truth)
         self.training_["labels_from"] = "label column"
         return self
@@ -554,7 +567,9 @@ class GestureHMM:
         Parameters
         ----------
         X : ndarray, shape (k, d)
-            Feature frames: one sequence, or several concatenated (``lengths``, as in hmmlearn).
+            Feature frames with :attr:`training_settings` (``emg_features(emg,
+            model.training_settings)``; with ``features="auto"`` every candidate's columns): one
+            sequence, or several concatenated (``lengths``, as in hmmlearn).
         labels : ndarray, shape (k,), int
             Gesture index per clean frame, -1 where unknown. Every gesture needs at least 3
             labelled frames. These fit the Gaussians.
@@ -571,6 +586,10 @@ class GestureHMM:
         labels = np.asarray(labels, dtype=int)
         if X.ndim != 2 or labels.shape != (X.shape[0],):
             raise InputError("X must be (k, d) and labels (k,)")
+        if X.shape[1] != self.training_settings.n_features:
+            raise InputError(f"feature frames have {X.shape[1]} values; training reads "
+                             f"{self.training_settings.n_features} "
+                             f"({self.training_settings.features!r})")
         if not np.all(np.isfinite(X)):
             raise InputError("feature frames contain NaN or infinite values")
         if X.shape[0] and np.all(np.ptp(X, axis=0) == 0):
@@ -592,6 +611,9 @@ class GestureHMM:
                 "labelled_per_gesture": dict(zip(GESTURES, counts.tolist())),
                 "warnings": []}
         choice = self._select(X, labels, truth, seq, floor, info)
+        columns = feature_columns(choice["features"], self.training_settings.features)
+        X, floor = X[:, columns], floor[columns]
+        self.settings = dataclasses.replace(self.training_settings, features=choice["features"])
         means, covars, intensity = sel.fit_gaussians(X, labels, choice["covariance_type"],
                                                      choice["shrinkage"], floor)
         self.covariance_type = choice["covariance_type"]
@@ -645,11 +667,14 @@ class GestureHMM:
         bw_options = [False, True] if self.baum_welch == "auto" else [bool(self.baum_welch)]
         if self.n_iter == 0:
             bw_options = [False]
-        default = {"covariance_type": emissions[0][0], "shrinkage": emissions[0][1],
+        feature_sets = self.feature_candidates
+        default = {"features": feature_sets[0],
+                   "covariance_type": emissions[0][0], "shrinkage": emissions[0][1],
                    "self_transition": grid[0][0] if len(grid) == 1 else 0.8,
                    "emission_weight": grid[0][1] if len(grid) == 1 else 0.5,
                    "baum_welch": bw_options[-1] if len(bw_options) == 1 else False}
-        undecided = len(emissions) > 1 or len(grid) > 1 or len(bw_options) > 1
+        undecided = (len(emissions) > 1 or len(grid) > 1 or len(bw_options) > 1
+                     or len(feature_sets) > 1)
         if not undecided:
             info["selection"] = {"folds": 0, "scheme": "nothing to choose", "candidates": []}
             return default
@@ -663,7 +688,7 @@ class GestureHMM:
             if have.min() < 1 or not held:
                 continue
             plan.append((train, held))
-        if len(plan) < 2:
+        if not plan:
             info["selection"] = {"folds": len(plan), "scheme": scheme, "candidates": [],
                                  "note": "too few repetitions to hold any out: defaults used"}
             info["warnings"].append("model selection skipped: the calibration has too few "
@@ -672,23 +697,29 @@ class GestureHMM:
         results = []
         spurious_all: list[int] = []
         n_heldout = 0
-        for cov, shrink in emissions:
+        union = self.training_settings.features
+        columns = {f: feature_columns(f, union) for f in feature_sets}
+        for features, (cov, shrink) in ((f, e) for f in feature_sets for e in emissions):
+            Xf, floor_f = X[:, columns[features]], floor[columns[features]]
             correct = np.zeros(len(grid))
+            log_score = np.zeros(len(grid))
             spurious = np.zeros(len(grid), dtype=int)
             total = 0
             for train, held in plan:
                 try:
-                    means, covars, _ = sel.fit_gaussians(X, np.where(train, labels, -1), cov,
-                                                         shrink, floor)
+                    means, covars, _ = sel.fit_gaussians(Xf, np.where(train, labels, -1), cov,
+                                                         shrink, floor_f)
                     for a, b in held:
                         known = truth[a:b] >= 0
                         if not known.any():
                             continue
-                        log_b = sel.log_gaussian(X[a:b], means, covars)
+                        log_b = sel.log_gaussian(Xf[a:b], means, covars)
                         post = sel.batched_forward(log_b, [g[0] for g in grid],
                                                    [g[1] for g in grid])
                         states = post.argmax(axis=2)
                         correct += (states[:, known] == truth[a:b][known]).sum(axis=1)
+                        true_post = post[:, np.flatnonzero(known), truth[a:b][known]]
+                        log_score += np.log(np.maximum(true_post, 1e-300)).sum(axis=1)
                         spurious += [sel.event_errors(st, truth[a:b])[0] for st in states]
                         total += int(known.sum())
                 except np.linalg.LinAlgError:
@@ -696,28 +727,34 @@ class GestureHMM:
                     break
             n_heldout = max(n_heldout, total)
             scores = correct / max(total, 1)
-            for (p, w), sc, sp in zip(grid, scores, spurious):
-                results.append({"covariance_type": cov, "shrinkage": shrink,
+            log_score /= max(total, 1)
+            for (p, w), sc, sp, ls in zip(grid, scores, spurious, log_score):
+                results.append({"features": features, "covariance_type": cov,
+                                "shrinkage": shrink,
                                 "self_transition": p, "emission_weight": w,
                                 "baum_welch": False, "heldout_accuracy": float(sc),
-                                "heldout_spurious_onsets": int(sp)})
+                                "heldout_spurious_onsets": int(sp),
+                                "heldout_log_score": float(ls)})
                 spurious_all.append(int(sp))
         accuracies = [r["heldout_accuracy"] for r in results]
-        chosen = (sel.choose_candidate(accuracies, spurious_all, n_heldout)
+        chosen = (sel.choose_candidate(accuracies, spurious_all, n_heldout,
+                                       [r["heldout_log_score"] for r in results])
                   if self.selection_rule == "one_se"
                   else int(np.flatnonzero(np.asarray(accuracies) >= max(accuracies) - 1e-12)[0]))
         best = results[chosen]
         best = dict(best)
         if True in bw_options:
-            bw_score = self._heldout_baum_welch(X, labels, truth, seq, floor, plan, best)
+            cols = columns[best["features"]]
+            bw_score = self._heldout_baum_welch(X[:, cols], labels, truth, seq, floor[cols],
+                                                plan, best)
             results.append({**best, "baum_welch": True, "heldout_accuracy": bw_score,
                             "heldout_spurious_onsets": None})
             if False not in bw_options or bw_score > best["heldout_accuracy"] + 1e-12:
                 best = dict(results[-1])
         info["selection"] = {
             "folds": len(plan), "scheme": scheme,
-            "chosen": {k: best[k] for k in ("covariance_type", "shrinkage", "self_transition",
-                                            "emission_weight", "baum_welch")},
+            "chosen": {k: best[k] for k in ("features", "covariance_type", "shrinkage",
+                                            "self_transition", "emission_weight", "baum_welch")},
             "heldout_accuracy": best["heldout_accuracy"],
             "heldout_spurious_onsets": best["heldout_spurious_onsets"],
             "rule": self.selection_rule,
@@ -725,6 +762,7 @@ class GestureHMM:
             "per_window_heldout_accuracy": max(
                 (r["heldout_accuracy"] for r in results
                  if abs(r["self_transition"] - 1.0 / N_STATES) < 1e-12
+                 and r["features"] == best["features"]
                  and r["covariance_type"] == best["covariance_type"]
                  and r["shrinkage"] == best["shrinkage"]), default=None),
             "candidates": results,
