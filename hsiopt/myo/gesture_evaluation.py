@@ -16,6 +16,10 @@ Beside frame accuracy, every decoder's *spurious onsets per minute* of held-out 
 runs that are not the first detection of a real gesture, the flicker a pointer interface turns
 into clicks.
 
+Accuracy is also reported separately for frames within :data:`NEAR_CHANGE_S` of a change of
+the frame truth (a cue change, where a participant's reaction time separates the EMG from the
+labels) and for the frames away from changes.
+
 Folds are defined on samples, so decoders with other windows are scored on the same held-out
 time: a frame belongs to the fold of its window's centre sample, and trains a fold only if no
 sample of its window is held out. Accuracy counts every held-out frame whose window's majority
@@ -81,6 +85,27 @@ def sample_folds(labels: Sequence[np.ndarray], scheme: str = "auto",
     folds, description = sel.heldout_folds(y, seq, max_folds=max_folds)
     bounds = np.cumsum([0] + [v.size for v in labels])
     return [folds[a:b] for a, b in zip(bounds[:-1], bounds[1:])], description
+
+
+#: Frames this close to a change of the frame truth (s) count as "near a change".
+NEAR_CHANGE_S = 0.5
+
+
+def near_change(truth: np.ndarray, radius: int) -> np.ndarray:
+    """Frames within ``radius`` frames of a change of ``truth`` (one contiguous stretch), shape
+    (k,) bool: frame ``i`` is near a change if ``truth[j] != truth[j + 1]`` for some ``j`` with
+    ``i - radius <= j + 1 <= i + radius`` (its own label or one at most ``radius`` frames away
+    differs)."""
+    truth = np.asarray(truth)
+    after = np.flatnonzero(np.diff(truth) != 0) + 1  # first frame of each new label
+    mask = np.zeros(truth.size, dtype=bool)
+    if after.size:
+        idx = np.arange(truth.size)
+        pos = np.searchsorted(after, idx)
+        left = np.abs(idx - after[np.maximum(pos - 1, 0)])
+        right = np.abs(after[np.minimum(pos, after.size - 1)] - idx)
+        mask = np.minimum(left, right) <= radius
+    return mask
 
 
 def _frame_folds(fold_samples: np.ndarray, settings: FeatureSettings, n_frames: int):
@@ -158,7 +183,7 @@ def cross_validate(emgs: Sequence[np.ndarray], labels: Sequence[np.ndarray],
                          np.concatenate([t for _, _, t in parts]),
                          lengths=[len(x) for x, _, _ in parts])
         columns = feature_columns(model.settings.features, probe.training_settings.features)
-        decoded, windowed, truth, events = _decode_heldout(model, data, f, columns)
+        decoded, windowed, truth, events, near = _decode_heldout(model, data, f, columns)
         known = truth >= 0
         if not known.any():
             continue
@@ -173,11 +198,16 @@ def cross_validate(emgs: Sequence[np.ndarray], labels: Sequence[np.ndarray],
                "per_window_spurious_onsets_per_min": events[1] / minutes,
                "lda_spurious_onsets_per_min": None,
                "missed_gestures": events[2],
+               "near_change_frames": int((near & known).sum()),
+               "near_change_accuracy": _masked_accuracy(decoded, truth, near & known),
+               "away_accuracy": _masked_accuracy(decoded, truth, ~near & known),
+               "lda_near_change_accuracy": None, "lda_away_accuracy": None,
                "chosen": model.training_.get("selection", {}).get("chosen")}
         confusion += confusion_matrix(decoded[known], truth[known])
         if baseline:
-            lda_acc, lda_spurious, lda_frames = _lda_fold(lda_data, f)
+            lda_acc, lda_spurious, lda_frames, lda_near = _lda_fold(lda_data, f)
             row["lda_accuracy"] = lda_acc
+            row["lda_near_change_accuracy"], row["lda_away_accuracy"] = lda_near
             if lda_frames:
                 row["lda_spurious_onsets_per_min"] = lda_spurious / (
                     lda_frames * LDA_SETTINGS.shift_s / 60.0)
@@ -207,39 +237,51 @@ def _training_parts(data, fold):
 
 def _decode_heldout(model, data, fold, columns):
     """Decoded, per-window and true states of the held-out frames (the model reads ``columns``
-    of the prepared frames), and event counts ``(decoded spurious onsets, per-window spurious
-    onsets, decoded missed gestures)``."""
-    decoded, windowed, truth = [], [], []
+    of the prepared frames), event counts ``(decoded spurious onsets, per-window spurious
+    onsets, decoded missed gestures)`` and which frames are near a change of the truth."""
+    decoded, windowed, truth, near = [], [], [], []
+    radius = int(round(NEAR_CHANGE_S / model.settings.shift_s))
     spurious = spurious_window = missed = 0
     for X, _, tr, centre, _ in data:
+        near_all = near_change(tr, radius)  # the whole recording: a stretch's ends count too
         for a, b in sel.segments(centre == fold, np.zeros(centre.size, dtype=int)):
             frames = X[a:b][:, columns]
             log_b = model.log_emission(frames)
             decoded.append(model.filter(frames).argmax(axis=1))
             windowed.append(log_b.argmax(axis=1))
             truth.append(tr[a:b])
+            near.append(near_all[a:b])
             s_dec, m_dec = sel.event_errors(decoded[-1], truth[-1])
             spurious += s_dec
             missed += m_dec
             spurious_window += sel.event_errors(windowed[-1], truth[-1])[0]
     if not decoded:
-        return np.zeros(0, int), np.zeros(0, int), np.zeros(0, int), (0, 0, 0)
+        return (np.zeros(0, int), np.zeros(0, int), np.zeros(0, int), (0, 0, 0),
+                np.zeros(0, bool))
     return (np.concatenate(decoded), np.concatenate(windowed), np.concatenate(truth),
-            (spurious, spurious_window, missed))
+            (spurious, spurious_window, missed), np.concatenate(near))
 
 
-def _lda_fold(lda_data, fold) -> tuple[float | None, int, int]:
-    """LDA baseline on one fold: (accuracy, spurious onsets, held-out frames)."""
+def _masked_accuracy(decoded, truth, mask) -> float | None:
+    return float(np.mean(decoded[mask] == truth[mask])) if mask.any() else None
+
+
+def _lda_fold(lda_data, fold) -> tuple[float | None, int, int, tuple]:
+    """LDA baseline on one fold: (accuracy, spurious onsets, held-out frames, (accuracy near a
+    change of the truth, away from changes))."""
     from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 
     parts = _training_parts(lda_data, fold)
     X = np.vstack([x for x, _, _ in parts])
     y = np.concatenate([c for _, c, _ in parts])
     if np.unique(y[y >= 0]).size < N_STATES:
-        return None, 0, 0
+        return None, 0, 0, (None, None)
     lda = LinearDiscriminantAnalysis().fit(X[y >= 0], y[y >= 0])
+    radius = int(round(NEAR_CHANGE_S / LDA_SETTINGS.shift_s))
     correct = total = spurious = frames = 0
+    predicted_all, truth_all, near_all = [], [], []
     for X, _, tr, centre, _ in lda_data:
+        near = near_change(tr, radius)
         for a, b in sel.segments(centre == fold, np.zeros(centre.size, dtype=int)):
             predicted = lda.predict(X[a:b])
             known = tr[a:b] >= 0
@@ -247,4 +289,12 @@ def _lda_fold(lda_data, fold) -> tuple[float | None, int, int]:
             total += int(known.sum())
             spurious += sel.event_errors(predicted, tr[a:b])[0]
             frames += b - a
-    return (correct / total if total else None), spurious, frames
+            predicted_all.append(predicted)
+            truth_all.append(tr[a:b])
+            near_all.append(near[a:b])
+    if not predicted_all:
+        return None, 0, 0, (None, None)
+    p, t, n = map(np.concatenate, (predicted_all, truth_all, near_all))
+    known = t >= 0
+    return ((correct / total if total else None), spurious, frames,
+            (_masked_accuracy(p, t, n & known), _masked_accuracy(p, t, ~n & known)))
