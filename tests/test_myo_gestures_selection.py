@@ -106,6 +106,7 @@ def test_selection_score_is_the_heldout_accuracy_of_the_chosen_candidate(calibra
     folds, _ = sel.heldout_folds(truth)
     seq = np.zeros(truth.size, dtype=int)
     hits = n = spurious = 0
+    log_score = 0.0
     for f in range(folds.max() + 1):
         train = sel.training_mask(folds, f, seq, overlap=4) & (labels >= 0)
         means, covars, _ = sel.fit_gaussians(X, np.where(train, labels, -1),
@@ -115,14 +116,19 @@ def test_selection_score_is_the_heldout_accuracy_of_the_chosen_candidate(calibra
                                            "covars": covars.tolist()})
         for a, b in sel.segments(folds == f, seq):
             decoder = GestureDecoder(fold_model)
-            states = np.array([decoder.step(x).argmax() for x in X[a:b]])
+            posts = np.array([decoder.step(x) for x in X[a:b]])
+            states = posts.argmax(axis=1)
             known = truth[a:b] >= 0
+            log_score += np.log(np.maximum(posts[known, truth[a:b][known]], 1e-300)).sum()
             hits += int((states[known] == truth[a:b][known]).sum())
             n += int(known.sum())
             spurious += sel.event_errors(states, truth[a:b])[0]
     selection = m.training_["selection"]
     assert selection["heldout_accuracy"] == pytest.approx(hits / n)
     assert selection["heldout_spurious_onsets"] == spurious
+    record = next(c for c in selection["candidates"]
+                  if all(c[k] == v for k, v in chosen.items()))
+    assert record["heldout_log_score"] == pytest.approx(log_score / n, rel=1e-9)
     # the one-standard-error rule, by hand: within one binomial SE of the best accuracy, the
     # fewest spurious onsets, then the highest accuracy
     cands = selection["candidates"]
