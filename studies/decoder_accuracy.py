@@ -20,15 +20,18 @@ Data sets (every number is on frames the decoder was not trained on):
   cross-validated the same way.
 
 Decoders: ``default`` = ``GestureHMM()`` (everything chosen on held-out repetitions of the
-calibration); ``lda`` = scikit-learn LDA on per-window log-variance (0.5 s / 0.1 s, the same
+calibration, the feature scale too: log-variance over the whole 0.5 s window or its last
+0.4 / 0.3 / 0.2 s, or both scales -- on the same frames, frame times and labels as LDA); ``lda`` = scikit-learn LDA on per-window log-variance (0.5 s / 0.1 s, the same
 labelled frames); ``per_window`` = the default's Gaussians without temporal smoothing;
 ``paper`` = ``GestureHMM.paper()``. Accuracy is over all frames (transitions included) against the
 majority true gesture of each window. *Spurious onsets per minute*
 (:func:`hsiopt.myo.gesture_selection.event_errors`): decoded gesture onsets that are not the first
 detection of a true gesture, per minute of decoded stream -- the errors a user sees as a swarm
-command nobody gave.
+command nobody gave. *Near a change*: accuracy on the frames within 0.5 s of a change of the frame
+truth (:func:`hsiopt.myo.gesture_evaluation.near_change`), where a decoder's reaction time shows.
 
-Outputs in ``out_dir``: ``folds.csv`` (every fold), ``table.csv`` (means and worst folds per set),
+Outputs in ``out_dir``: ``folds.csv`` (every fold, with the feature set the default chose),
+``table.csv`` (means, worst folds, held-out frames and one binomial standard error per set),
 ``summary.json``, ``accuracy.png``.
 """
 
@@ -43,6 +46,9 @@ import numpy as np
 DECODERS = ("default", "lda", "per_window", "paper")
 #: per-fold key of a decoder's spurious onsets per minute
 SPURIOUS = {d: f"{d}_spurious_per_min" for d in DECODERS}
+#: per-fold key of a decoder's accuracy within 0.5 s of a change of the frame truth (the paper's
+#: decoder has other frames: not split)
+NEAR = {d: f"{d}_near_change" for d in DECODERS[:3]}
 REAL_MAP = "7=fist,3=spread,2=wave_up,1=wave_down,0=rest"
 REAL_ROOT = Path(__file__).resolve().parent.parent / "tests" / "fixtures" / "real"
 REAL_DIR = REAL_ROOT / "myo_readings_60186-1"
@@ -55,7 +61,7 @@ def _synthetic_fold(seed: int, live_seconds: float, short_repeated: bool) -> dic
     from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 
     from hsiopt.myo.features import emg_features
-    from hsiopt.myo.gesture_evaluation import LDA_SETTINGS
+    from hsiopt.myo.gesture_evaluation import LDA_SETTINGS, NEAR_CHANGE_S, near_change
     from hsiopt.myo.gesture_selection import event_errors
     from hsiopt.myo.gestures import GestureHMM, protocol_frame_labels, window_labels
     from hsiopt.myo.synthetic import (
@@ -85,6 +91,10 @@ def _synthetic_fold(seed: int, live_seconds: float, short_repeated: bool) -> dic
         out[name] = float(np.mean(states == truth))
         minutes = states.size * settings.shift_s / 60.0
         out[SPURIOUS[name]] = event_errors(states, truth)[0] / minutes
+        if name in NEAR:
+            near = near_change(truth, int(round(NEAR_CHANGE_S / settings.shift_s)))
+            out[NEAR[name]] = float(np.mean(states[near] == truth[near]))
+        out.setdefault("frames", states.size)
 
     truth, _ = window_labels(labels, default.settings)
     score("default", default.decode(live).states, truth, default.settings)
@@ -169,7 +179,10 @@ def _cross_validated(emg, labels, folds: str) -> list[dict]:
                      SPURIOUS["lda"]: r["lda_spurious_onsets_per_min"],
                      SPURIOUS["per_window"]: r["per_window_spurious_onsets_per_min"],
                      SPURIOUS["paper"]: p.get("spurious_onsets_per_min"),
-                     "chosen": r["chosen"]})
+                     NEAR["default"]: r["near_change_accuracy"],
+                     NEAR["lda"]: r["lda_near_change_accuracy"],
+                     NEAR["per_window"]: r["per_window_near_change_accuracy"],
+                     "frames": r["n_frames"], "chosen": r["chosen"]})
     return rows
 
 
@@ -197,8 +210,11 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
     fold_rows, table = [], []
     for name, rows in folds.items():
         for i, row in enumerate(rows, start=1):
-            fold_rows.append({"set": name, "fold": i, **{d: row[d] for d in DECODERS},
+            fold_rows.append({"set": name, "fold": i, "frames": row["frames"],
+                              **{d: row[d] for d in DECODERS},
                               **{SPURIOUS[d]: row[SPURIOUS[d]] for d in DECODERS},
+                              **{NEAR[d]: row[NEAR[d]] for d in NEAR},
+                              "features": (row.get("chosen") or {}).get("features"),
                               "chosen": json.dumps(row.get("chosen"))})
         entry = {"set": name, "folds": len(rows)}
         for d in DECODERS:
@@ -208,6 +224,14 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
         for d in DECODERS:
             values = [r[SPURIOUS[d]] for r in rows if r[SPURIOUS[d]] is not None]
             entry[SPURIOUS[d]] = float(np.mean(values)) if values else None
+        for d in NEAR:
+            values = [r[NEAR[d]] for r in rows if r[NEAR[d]] is not None]
+            entry[NEAR[d]] = float(np.mean(values)) if values else None
+        entry["frames"] = int(sum(r["frames"] for r in rows))
+        # one binomial standard error of a frame accuracy at the default's level over these
+        # frames (frames of one stretch are correlated: the true uncertainty is larger)
+        a = entry["default"]
+        entry["default_se"] = float(np.sqrt(a * (1 - a) / entry["frames"]))
         entry["default_minus_lda"] = entry["default"] - entry["lda"]
         entry["default_minus_per_window"] = entry["default"] - entry["per_window"]
         table.append(entry)
@@ -245,13 +269,14 @@ def _figure(folds, table, out, quick, save):
                                          "repeated samples",
              "real_60186": "real Myo excerpt\n(participant 60186)",
              "real_10000": "real Myo, 2 repetitions\n(participant 10000)"}
-    fig, (ax, bx) = plt.subplots(2, 1, figsize=(10, 7.6), sharex=True,
-                                 gridspec_kw={"height_ratios": [3, 2]})
+    fig, (ax, nx, bx) = plt.subplots(3, 1, figsize=(10, 9.6), sharex=True,
+                                     gridspec_kw={"height_ratios": [3, 2, 2]})
     names = list(folds)
     width = 0.2
     for j, d in enumerate(DECODERS):
         x = np.arange(len(names)) + (j - 1.5) * width
-        for axis, key in ((ax, d), (bx, SPURIOUS[d])):
+        panels = [(ax, d), (bx, SPURIOUS[d])] + ([(nx, NEAR[d])] if d in NEAR else [])
+        for axis, key in panels:
             means = [next(t[key] for t in table if t["set"] == n) for n in names]
             axis.bar(x, [m if m is not None else 0 for m in means], width, color=colours[d],
                      label=labels[d], alpha=0.8)
@@ -261,21 +286,30 @@ def _figure(folds, table, out, quick, save):
                 if not values:
                     axis.text(xi, axis.get_ylim()[1] * 0.02, "n/a", ha="center", fontsize=7,
                               rotation=90, va="bottom")
+    for xi, n in enumerate(names):
+        entry = next(t for t in table if t["set"] == n)
+        ax.text(xi, 1.005, f"default - LDA {entry['default_minus_lda']:+.3f}", ha="center",
+                va="bottom", fontsize=7)
     bx.set_xticks(np.arange(len(names)))
     bx.set_xticklabels([ticks.get(n, n) for n in names], fontsize=8)
     ax.set_ylabel("held-out frame accuracy")
-    ax.set_ylim(0.0, 1.05)
+    ax.set_ylim(0.0, 1.07)
     ax.axhline(0.75, color="grey", lw=0.8, ls=":")
     ax.legend(loc="lower left", fontsize=8, ncol=2)
     ax.set_title("Gesture decoding on held-out frames (bars: mean; dots: folds)"
                  + (" [quick]" if quick else ""), fontsize=10)
+    nx.set_ylabel("accuracy within 0.5 s\nof a label change")
+    nx.set_ylim(0.0, 1.05)
     bx.set_ylabel("spurious onsets per minute\n(lower is better)")
     bx.set_ylim(bottom=0.0)
-    fig.text(0.01, 0.01, "Paper's decoder: mean/std, diagonal, 1 s/0.2 s, Baum-Welch, untempered "
-             "(as the paper describes it). Default, per-window, stress cases: our choices. "
-             "Dotted line: 0.75.\nSpurious onset: a decoded gesture onset that is not the "
-             "first detection of a true gesture (a command nobody gave).", fontsize=7)
-    fig.tight_layout(rect=(0, 0.045, 1, 1))
+    fig.text(0.01, 0.005, "Paper's decoder: mean/std, diagonal, 1 s/0.2 s, Baum-Welch, "
+             "untempered (as the paper describes it; its 1 s frames are not split by label "
+             "changes).\nDefault (feature scale chosen on held-out repetitions of the "
+             "calibration), per-window and the stress cases: our choices. LDA: log-variance, "
+             "0.5 s/0.1 s, the same frames and labels.\nDotted line: 0.75. Spurious onset: a "
+             "decoded gesture onset that is not the first detection of a true gesture (a "
+             "command nobody gave).", fontsize=7)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     save(fig, out / "accuracy.png", dpi=110)
     plt.close(fig)
 

@@ -201,6 +201,8 @@ def cross_validate(emgs: Sequence[np.ndarray], labels: Sequence[np.ndarray],
                "near_change_frames": int((near & known).sum()),
                "near_change_accuracy": _masked_accuracy(decoded, truth, near & known),
                "away_accuracy": _masked_accuracy(decoded, truth, ~near & known),
+               "per_window_near_change_accuracy": _masked_accuracy(windowed, truth,
+                                                                   near & known),
                "lda_near_change_accuracy": None, "lda_away_accuracy": None,
                "chosen": model.training_.get("selection", {}).get("chosen")}
         confusion += confusion_matrix(decoded[known], truth[known])
