@@ -4,7 +4,9 @@
   moved the recursion to hmmlearn's compiled forward pass: the step costs what it did, the batch
   filter is ~30-70x faster than the former frame-by-frame loop);
 - training on a 1-minute calibration (features, held-out model selection over every candidate
-  incl. Baum-Welch on each fold, final fit) < 2 s (issue 8).
+  incl. Baum-Welch on each fold, final fit) < 2 s (issue 8). Since the third pass the default
+  also chooses the feature scale (5 feature sets instead of 1); the second pass's default, one
+  fixed feature set (``features="logvar"``), is timed in the same run as the baseline.
 
 Baselines measured in the same run: the 5 x 5 log-sum-exp of the prediction in bare numpy (the
 unavoidable core of one step), ``scipy.special.logsumexp`` of 5 values (the library call one might
@@ -53,12 +55,16 @@ def main() -> dict:
         m.fit(Xcal)
 
     base_fit = best_of(hmmlearn_fit, 3)[0]
+    one_scale = best_of(lambda: GestureHMM(features="logvar").fit_calibration(calibration), 3)[0]
     results["train_s"] = train
+    results["train_one_feature_set_s"] = one_scale
     print(f"training on 1 min calibration ({len(Xcal)} frames, {model.settings.features}/"
           f"{model.covariance_type}): {train * 1e3:8.1f} ms   target < 2000 ms: "
           f"{'met' if train < 2.0 else 'NOT met'}")
     print(f"  baseline hmmlearn GaussianHMM.fit (k-means init, 10 it.): {base_fit * 1e3:8.1f} ms"
           f"   ratio {train / base_fit:5.2f}")
+    print(f"  baseline one fixed feature set (features='logvar', the second pass's default): "
+          f"{one_scale * 1e3:8.1f} ms   ratio {train / one_scale:5.2f}")
 
     # ---- forward step
     _, X = model.features(live)
