@@ -413,7 +413,10 @@ def run_train(args: argparse.Namespace) -> int:
         f"{model.settings.window_s:g} s / {model.settings.shift_s:g} s, {where}, "
         f"{info['n_frames']} frames "
         f"({', '.join(f'{k} {v}' for k, v in info['labelled_per_gesture'].items())} labelled)\n"
-        f"chosen: {model.covariance_type} covariance"
+        f"chosen: {model.settings.features} features"
+        + (f" (of {len(model.feature_candidates)} scales)" if len(model.feature_candidates) > 1
+           else "")
+        + f", {model.covariance_type} covariance"
         + (f" (shrinkage {model.shrinkage})" if model.covariance_type != "diag" else "")
         + f", self-transition {model.self_transition:g}, emission weight "
         f"{model.emission_weight:g}, Baum-Welch "
