@@ -55,15 +55,8 @@ REAL_DIR = REAL_ROOT / "myo_readings_60186-1"
 REAL_NPZ = REAL_ROOT / "myo_readings_10000-1.npz"
 
 
-def _synthetic_fold(seed: int, live_seconds: float, short_repeated: bool) -> dict:
-    import warnings
-
-    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
-
-    from hsiopt.myo.features import emg_features
-    from hsiopt.myo.gesture_evaluation import LDA_SETTINGS, NEAR_CHANGE_S, near_change
-    from hsiopt.myo.gesture_selection import event_errors
-    from hsiopt.myo.gestures import GestureHMM, protocol_frame_labels, window_labels
+def _synthetic_data(seed: int, live_seconds: float, short_repeated: bool):
+    """One synthetic fold's calibration EMG, live EMG and live per-sample labels."""
     from hsiopt.myo.synthetic import (
         calibration_schedule,
         random_schedule,
@@ -82,6 +75,20 @@ def _synthetic_fold(seed: int, live_seconds: float, short_repeated: bool) -> dic
     if short_repeated:  # ~100 Hz samples, each repeated: the stream stays 200 Hz
         cal = np.repeat(cal[::2], 2, axis=0)[:cal.shape[0]]
         live = np.repeat(live[::2], 2, axis=0)[:live.shape[0]]
+    return cal, live, labels
+
+
+def _synthetic_fold(seed: int, live_seconds: float, short_repeated: bool) -> dict:
+    import warnings
+
+    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+
+    from hsiopt.myo.features import emg_features
+    from hsiopt.myo.gesture_evaluation import LDA_SETTINGS, NEAR_CHANGE_S, near_change
+    from hsiopt.myo.gesture_selection import event_errors
+    from hsiopt.myo.gestures import GestureHMM, protocol_frame_labels, window_labels
+
+    cal, live, labels = _synthetic_data(seed, live_seconds, short_repeated)
     out = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -118,8 +125,43 @@ def synthetic_fold_point(live_seconds: float, point: tuple[int, bool]) -> dict:
     return _synthetic_fold(fold_seed, live_seconds, short_repeated)
 
 
-def _real_folds() -> list[dict]:
-    """The 60186 excerpt (text recordings with a label column)."""
+def scale_fold_point(live_seconds: float, point: tuple[int, bool, str]) -> dict:
+    """One synthetic fold ``(seed, short_repeated, features)`` of the scale comparison: the
+    default decoder with its feature set fixed (every other choice still made on held-out
+    repetitions of the calibration); accuracy overall and within 0.5 s of a label change."""
+    import warnings
+
+    from hsiopt.myo.gesture_evaluation import NEAR_CHANGE_S, near_change
+    from hsiopt.myo.gestures import GestureHMM, window_labels
+
+    fold_seed, short_repeated, features = point
+    cal, live, labels = _synthetic_data(fold_seed, live_seconds, short_repeated)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = GestureHMM(features=features).fit_calibration(cal)
+    truth, _ = window_labels(labels, model.settings)
+    states = model.decode(live).states
+    near = near_change(truth, int(round(NEAR_CHANGE_S / model.settings.shift_s)))
+    return {"accuracy": float(np.mean(states == truth)),
+            "near_change": float(np.mean(states[near] == truth[near]))}
+
+
+def _real_scale_folds(emg, labels, folds: str, features: str) -> list[dict]:
+    import warnings
+
+    from hsiopt.myo.gesture_evaluation import cross_validate
+    from hsiopt.myo.gestures import GestureHMM
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = cross_validate(emg, labels, lambda: GestureHMM(features=features), folds=folds,
+                                baseline=False)
+    return [{"accuracy": r["accuracy"], "near_change": r["near_change_accuracy"]}
+            for r in result["folds"]]
+
+
+def _real_60186_data():
+    """The 60186 excerpt (text recordings with a label column), as one recording."""
     from hsiopt.myo.gestures import map_labels, parse_label_map
     from hsiopt.myo.recording import read_labels, read_recording
 
@@ -130,7 +172,15 @@ def _real_folds() -> list[dict]:
         values, _ = read_labels(rec.paths["emg"], None, len(rec.emg))
         emg.append(rec.emg.emg)
         labels.append(map_labels(values, mapping))
-    return _cross_validated([np.vstack(emg)], [np.concatenate(labels)], "auto")
+    return [np.vstack(emg)], [np.concatenate(labels)], "auto"
+
+
+def _real_10000_data():
+    emg, labels = load_real_npz()
+    return [np.vstack(emg)], [np.concatenate(labels)], "repetition"
+
+
+REAL_SETS = {"real_60186": _real_60186_data, "real_10000": _real_10000_data}
 
 
 def load_real_npz(path: str | Path = REAL_NPZ) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -146,11 +196,6 @@ def load_real_npz(path: str | Path = REAL_NPZ) -> tuple[list[np.ndarray], list[n
         emg = [data[f"emg_{c}"] for c in codes]
         labels = [map_labels(data[f"label_{c}"].astype(int), mapping) for c in codes]
     return emg, labels
-
-
-def _real_npz_folds() -> list[dict]:
-    emg, labels = load_real_npz()
-    return _cross_validated([np.vstack(emg)], [np.concatenate(labels)], "repetition")
 
 
 def _cross_validated(emg, labels, folds: str) -> list[dict]:
@@ -204,8 +249,9 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
     results = map_tasks(synthetic_fold_point, grid, scheduler, shared=(live_seconds,))
     folds: dict[str, list[dict]] = {"synthetic": results[:n_seeds],
                                     "synthetic_short_repeated": results[n_seeds:]}
-    folds["real_60186"] = _real_folds()
-    folds["real_10000"] = _real_npz_folds()
+    real = {name: load() for name, load in REAL_SETS.items()}
+    for name, data in real.items():
+        folds[name] = _cross_validated(*data)
 
     fold_rows, table = [], []
     for name, rows in folds.items():
@@ -236,6 +282,9 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
         entry["default_minus_per_window"] = entry["default"] - entry["per_window"]
         table.append(entry)
 
+    scale_rows = _scale_comparison(seed, n_seeds, live_seconds, scheduler, real, table,
+                                   folds)
+
     def csv_text(rows):
         import io
 
@@ -247,11 +296,48 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
 
     write_text_atomic(out / "folds.csv", csv_text(fold_rows))
     write_text_atomic(out / "table.csv", csv_text(table))
+    write_text_atomic(out / "scales.csv", csv_text(scale_rows))
     summary = {"quick": quick, "seed": seed, "seeds": n_seeds, "live_seconds": live_seconds,
-               "table": table, "folds": fold_rows}
+               "table": table, "folds": fold_rows, "scales": scale_rows}
     write_json_atomic(out / "summary.json", summary)
     _figure(folds, table, out, quick, save_figure_atomic)
+    _scale_figure(scale_rows, table, out, quick, save_figure_atomic)
     return summary
+
+
+def _scale_comparison(seed, n_seeds, live_seconds, scheduler, real, table,
+                      folds) -> list[dict]:
+    """The default decoder with each candidate feature set fixed, on the study's folds: the
+    evidence for (or against) the scale candidates, beside what the held-out selection chose
+    ("auto", the default). Every other training choice is still made on held-out repetitions."""
+    from hsiopt.myo.gesture_selection import FEATURE_CANDIDATES
+    from hsiopt.sweep.engine import map_tasks
+
+    grid = [(seed * 1000 + k, short, f) for f in FEATURE_CANDIDATES for short in (False, True)
+            for k in range(n_seeds)]
+    results = map_tasks(scale_fold_point, grid, scheduler, shared=(live_seconds,))
+    per_set: dict[tuple[str, str], list[dict]] = {}
+    for (_, short, f), r in zip(grid, results):
+        per_set.setdefault(("synthetic_short_repeated" if short else "synthetic", f), []).append(r)
+    for name, data in real.items():
+        for f in FEATURE_CANDIDATES:
+            per_set[(name, f)] = _real_scale_folds(*data, f)
+    rows = []
+    for entry in table:
+        name = entry["set"]
+        for f in FEATURE_CANDIDATES + ("auto",):
+            got = (per_set[(name, f)] if f != "auto" else
+                   [{"accuracy": r["default"], "near_change": r[NEAR["default"]]}
+                    for r in folds[name]])
+            acc = [r["accuracy"] for r in got]
+            near = [r["near_change"] for r in got if r["near_change"] is not None]
+            rows.append({"set": name, "features": f, "folds": len(got),
+                         "accuracy": float(np.mean(acc)), "worst": float(np.min(acc)),
+                         "near_change": float(np.mean(near)) if near else None,
+                         "minus_lda": float(np.mean(acc)) - entry["lda"],
+                         "fold_accuracies": " ".join(f"{a:.4f}" for a in acc)})
+    return rows
+
 
 
 def _figure(folds, table, out, quick, save):
@@ -311,6 +397,51 @@ def _figure(folds, table, out, quick, save):
              "command nobody gave).", fontsize=7)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     save(fig, out / "accuracy.png", dpi=110)
+    plt.close(fig)
+
+
+def _scale_figure(rows, table, out, quick, save):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [t["set"] for t in table]
+    titles = {"synthetic": "synthetic, 1-min calibration",
+              "synthetic_short_repeated": "synthetic stress (set-2-like)",
+              "real_60186": "real Myo excerpt (60186)",
+              "real_10000": "real Myo, 2 repetitions (10000)"}
+    fig, axes = plt.subplots(1, len(names), figsize=(13, 4.4), sharey=True)
+    for axis, name in zip(np.atleast_1d(axes), names):
+        mine = [r for r in rows if r["set"] == name]
+        lda = next(t["lda"] for t in table if t["set"] == name)
+        x = np.arange(len(mine))
+        colours = ["tab:blue" if r["features"] == "auto" else "tab:cyan" for r in mine]
+        axis.bar(x, [r["accuracy"] for r in mine], 0.7, color=colours, alpha=0.85)
+        for xi, r in zip(x, mine):
+            values = [float(v) for v in r["fold_accuracies"].split()]
+            axis.plot([xi] * len(values), values, "k.", ms=3)
+        axis.axhline(lda, color="tab:orange", lw=1.5, label="LDA baseline (same frames)")
+        axis.axhline(lda + 0.01, color="tab:orange", lw=1, ls="--", label="LDA + 0.01 (target)")
+        axis.set_xticks(x)
+        short = {"logvar": "0.5", "logvar@0.4": "0.4", "logvar@0.3": "0.3",
+                 "logvar@0.2": "0.2", "logvar+logvar@0.2": "0.5\n+0.2", "auto": "auto"}
+        axis.set_xticklabels([short.get(r["features"], r["features"]) for r in mine],
+                             fontsize=8)
+        axis.set_xlabel("log-variance over the window's last ... s", fontsize=8)
+        axis.set_title(titles.get(name, name), fontsize=9)
+    np.atleast_1d(axes)[0].set_ylabel("held-out frame accuracy (axis from 0.88)")
+    np.atleast_1d(axes)[0].set_ylim(0.88, 1.0)
+    np.atleast_1d(axes)[0].legend(loc="lower left", fontsize=7)
+    fig.suptitle("Feature time scale of the default decoder (ours): log-variance over the whole "
+                 "0.5 s window or its last 0.4/0.3/0.2 s, same frames and labels"
+                 + (" [quick]" if quick else ""), fontsize=10)
+    fig.text(0.01, 0.01, "Light bars: the scale fixed (0.5 = the whole window; 0.5+0.2 = both "
+             "side by side), every other choice made on held-out repetitions;\ndark bar 'auto': "
+             "the default, which also chooses the scale on held-out repetitions of each "
+             "calibration (never on the test folds). Dots: folds.", fontsize=7)
+    fig.tight_layout(rect=(0, 0.05, 1, 0.95))
+    save(fig, out / "scales.png", dpi=110)
     plt.close(fig)
 
 

@@ -199,3 +199,18 @@ def test_a_folds_model_never_sees_that_fold():
     np.testing.assert_array_equal(a.covars_, b.covars_)
     # ... while the scrambled fold itself decodes differently (the test can fail)
     assert not np.array_equal(a.decode(emg[held]).states, a.decode(scrambled[held]).states)
+
+
+def test_every_candidate_has_the_lda_baselines_frames_and_labels(calibration):
+    """The default decoder and the LDA baseline are scored on the same frames: same times (a
+    frame's features end at its time) and the same truth (the 0.5 s window's majority label)."""
+    _, live, labels = calibration
+    model = GestureHMM()
+    t_lda, _ = emg_features(live, ge.LDA_SETTINGS)
+    truth_lda = ge.sample_frame_labels(labels, ge.LDA_SETTINGS)[1]
+    for features in sel.FEATURE_CANDIDATES:
+        settings = FeatureSettings(features=features, window_s=model.training_settings.window_s,
+                                   shift_s=model.training_settings.shift_s)
+        t, _ = emg_features(live, settings)
+        assert np.array_equal(t, t_lda)
+        assert np.array_equal(ge.sample_frame_labels(labels, settings)[1], truth_lda)

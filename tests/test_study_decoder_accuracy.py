@@ -5,6 +5,9 @@ import csv
 import json
 
 import numpy as np
+import pytest
+
+from hsiopt.myo.gesture_selection import FEATURE_CANDIDATES
 
 from studies.decoder_accuracy import DECODERS, SPURIOUS, _synthetic_fold, main
 
@@ -32,6 +35,20 @@ def test_decoder_accuracy_study_quick(tmp_path):
                 assert all(v >= 0 for v in values)
                 assert entry[SPURIOUS[d]] == np.mean(values)
     assert json.loads((tmp_path / "summary.json").read_text())["quick"] is True
+    # the scale comparison: every candidate feature set and "auto" on every set; its "auto" row
+    # is the default decoder's own folds, and each mean is its folds' mean
+    assert (tmp_path / "scales.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with (tmp_path / "scales.csv").open() as handle:
+        scales = list(csv.DictReader(handle))
+    assert {(r["set"], r["features"]) for r in scales} == {
+        (s, f) for s in sets for f in FEATURE_CANDIDATES + ("auto",)}
+    for r in scales:
+        values = [float(v) for v in r["fold_accuracies"].split()]
+        assert float(r["accuracy"]) == pytest.approx(np.mean(values), abs=1e-4)
+        entry = next(e for e in summary["table"] if e["set"] == r["set"])
+        assert int(r["folds"]) == entry["folds"]
+        if r["features"] == "auto":
+            assert float(r["accuracy"]) == pytest.approx(entry["default"], abs=1e-12)
     # the default decoder is far above chance (0.2) on every set; whether it beats LDA is what the
     # study reports, not what this test assumes
     assert all(entry["default"] > 0.5 for entry in summary["table"])

@@ -400,7 +400,11 @@ def run_train(args: argparse.Namespace) -> int:
         "selection": {
             "folds": selection.get("folds", 0),
             "scheme": selection.get("scheme"),
+            "rule": selection.get("rule"),
+            "heldout_frames": selection.get("heldout_frames"),
+            "chosen": selection.get("chosen"),
             "heldout_accuracy": selection.get("heldout_accuracy"),
+            "heldout_spurious_onsets": selection.get("heldout_spurious_onsets"),
             "per_window_heldout_accuracy": selection.get("per_window_heldout_accuracy"),
             "candidates": selection.get("candidates", []),
         },
@@ -413,10 +417,10 @@ def run_train(args: argparse.Namespace) -> int:
         f"{model.settings.window_s:g} s / {model.settings.shift_s:g} s, {where}, "
         f"{info['n_frames']} frames "
         f"({', '.join(f'{k} {v}' for k, v in info['labelled_per_gesture'].items())} labelled)\n"
-        f"chosen: {model.settings.features} features"
-        + (f" (of {len(model.feature_candidates)} scales)" if len(model.feature_candidates) > 1
-           else "")
-        + f", {model.covariance_type} covariance"
+        "chosen: "
+        + (f"{model.settings.features} of {len(model.feature_candidates)} feature sets, "
+           if len(model.feature_candidates) > 1 else "")
+        + f"{model.covariance_type} covariance"
         + (f" (shrinkage {model.shrinkage})" if model.covariance_type != "diag" else "")
         + f", self-transition {model.self_transition:g}, emission weight "
         f"{model.emission_weight:g}, Baum-Welch "
