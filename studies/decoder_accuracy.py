@@ -21,7 +21,8 @@ Data sets (every number is on frames the decoder was not trained on):
 
 Decoders: ``default`` = ``GestureHMM()`` (everything chosen on held-out repetitions of the
 calibration, the feature scale too: log-variance over the whole 0.5 s window or its last
-0.4 / 0.3 / 0.2 s, or both scales -- on the same frames, frame times and labels as LDA); ``lda`` = scikit-learn LDA on per-window log-variance (0.5 s / 0.1 s, the same
+0.4 / 0.3 / 0.2 s, or both scales -- on the same frames, frame times and labels as LDA);
+``lda`` = scikit-learn LDA on per-window log-variance (0.5 s / 0.1 s, the same
 labelled frames); ``per_window`` = the default's Gaussians without temporal smoothing;
 ``paper`` = ``GestureHMM.paper()``. Accuracy is over all frames (transitions included) against the
 majority true gesture of each window. *Spurious onsets per minute*
@@ -30,9 +31,12 @@ detection of a true gesture, per minute of decoded stream -- the errors a user s
 command nobody gave. *Near a change*: accuracy on the frames within 0.5 s of a change of the frame
 truth (:func:`hsiopt.myo.gesture_evaluation.near_change`), where a decoder's reaction time shows.
 
+The *scale comparison* (``scales.csv``, ``scales.png``) runs the default decoder with each
+candidate feature set fixed on the same folds, beside what the held-out choice gave.
+
 Outputs in ``out_dir``: ``folds.csv`` (every fold, with the feature set the default chose),
 ``table.csv`` (means, worst folds, held-out frames and one binomial standard error per set),
-``summary.json``, ``accuracy.png``.
+``scales.csv``, ``summary.json``, ``accuracy.png``, ``scales.png``.
 """
 
 from __future__ import annotations

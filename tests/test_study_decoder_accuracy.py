@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from hsiopt.myo.gesture_selection import FEATURE_CANDIDATES
-
 from studies.decoder_accuracy import DECODERS, SPURIOUS, _synthetic_fold, main
 
 
