@@ -16,11 +16,13 @@ Training (:meth:`GestureHMM.fit_calibration`, :meth:`GestureHMM.fit_labelled`)
        the window centre (protocol) or the window's majority label (labelled recordings).
     2. Model selection on held-out folds (:mod:`hsiopt.myo.gesture_selection`): fold ``k`` is the
        ``k``-th repetition of every gesture (leave one repetition of the protocol out). Every
-       choice left ``"auto"`` -- covariance type (tied / full / diagonal), shrinkage (Ledoit-Wolf /
-       OAS), self-transition probability, emission weight, Baum-Welch or not -- is the candidate
-       with the best pooled held-out frame accuracy of the forward recursion. The per-window
-       classifier is one of the candidates (self-transition 1/5), so the temporal model is kept
-       only where it pays on held-out frames.
+       choice left ``"auto"`` -- the feature time scale (log-variance over the whole window or
+       its last part, on the same frames), covariance type (tied / full / diagonal), shrinkage
+       (Ledoit-Wolf / OAS), self-transition probability, emission weight, Baum-Welch or not --
+       is chosen from the held-out frame accuracy, spurious onsets and log score of the forward
+       recursion (the one-standard-error rule, :func:`~hsiopt.myo.gesture_selection.choose_candidate`).
+       The per-window classifier is one of the candidates (self-transition 1/5), so the temporal
+       model is kept only where it pays on held-out frames.
     3. The chosen Gaussians are refitted on all labelled frames; if Baum-Welch was chosen,
        ``hmmlearn.hmm.GaussianHMM`` refines means and covariances (``params="mc"``, at most
        ``n_iter`` iterations) on all frames. The transition matrix stays order-free (``p`` on the
