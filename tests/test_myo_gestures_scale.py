@@ -214,3 +214,11 @@ def test_every_candidate_has_the_lda_baselines_frames_and_labels(calibration):
         t, _ = emg_features(live, settings)
         assert np.array_equal(t, t_lda)
         assert np.array_equal(ge.sample_frame_labels(labels, settings)[1], truth_lda)
+
+
+def test_auto_features_keep_the_scales_that_fit_the_window():
+    assert GestureHMM().feature_candidates == sel.FEATURE_CANDIDATES
+    assert GestureHMM(window_s=0.3).feature_candidates == ("logvar", "logvar@0.2",
+                                                           "logvar+logvar@0.2")
+    assert GestureHMM(window_s=0.2).feature_candidates == ("logvar",)
+    assert GestureHMM(window_s=1.0, shift_s=0.2).feature_candidates == sel.FEATURE_CANDIDATES

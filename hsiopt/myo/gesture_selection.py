@@ -58,6 +58,16 @@ EMISSION_WEIGHTS = (1.0, 0.5, 0.2, 0.1)
 FEATURE_CANDIDATES = ("logvar", "logvar@0.4", "logvar@0.3", "logvar@0.2", "logvar+logvar@0.2")
 
 
+def feature_candidates(window_s: float) -> tuple[str, ...]:
+    """The :data:`FEATURE_CANDIDATES` that fit a ``window_s`` window: those whose sub-windows
+    are shorter than the window (a sub-window as long as the window is the whole-window set)."""
+    from hsiopt.myo.features import parse_feature_set, split_token
+
+    return tuple(f for f in FEATURE_CANDIDATES
+                 if all((split_token(t)[1] or 0.0) < window_s - 1e-9
+                        for t in parse_feature_set(f)))
+
+
 def feature_union(candidates: Sequence[str]) -> str:
     """One feature set holding every feature of ``candidates`` (first-seen order), so that one
     pass over the EMG gives every candidate's columns

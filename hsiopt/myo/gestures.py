@@ -402,7 +402,7 @@ class GestureHMM:
         if not isinstance(features, str):
             raise InputError(f"features must be a feature-set name or 'auto', got {features!r}")
         self.feature_set = features.strip().lower()
-        self.feature_candidates = (sel.FEATURE_CANDIDATES if self.feature_set == "auto"
+        self.feature_candidates = (sel.feature_candidates(window_s) if self.feature_set == "auto"
                                    else (features,))
         #: The frames training reads (with ``features="auto"``: every candidate's columns).
         self.training_settings = FeatureSettings(
