@@ -222,3 +222,20 @@ def test_auto_features_keep_the_scales_that_fit_the_window():
                                                            "logvar+logvar@0.2")
     assert GestureHMM(window_s=0.2).feature_candidates == ("logvar",)
     assert GestureHMM(window_s=1.0, shift_s=0.2).feature_candidates == sel.FEATURE_CANDIDATES
+
+
+def test_fit_frames_of_the_whole_window_set_alone_still_trains(calibration):
+    """fit_frames with 8 whole-window log-variance columns (the frames callers passed before
+    the third pass) trains without choosing a scale, and equals features="logvar"."""
+    cal, _, _ = calibration
+    model = GestureHMM()
+    _, X = emg_features(cal, FeatureSettings(features="logvar", window_s=0.5, shift_s=0.1))
+    labels = ge.sample_frame_labels(
+        ge.protocol_sample_labels(cal.shape[0], 200.0, range(5), 3.0), model.training_settings)[0]
+    a = GestureHMM().fit_frames(X, labels)
+    b = GestureHMM(features="logvar").fit_frames(X, labels)
+    assert a.settings.features == "logvar"
+    assert a.training_["selection"]["candidates"] == b.training_["selection"]["candidates"]
+    np.testing.assert_array_equal(a.means_, b.means_)
+    with pytest.raises(InputError, match="feature frames have 16 values; training reads 32"):
+        GestureHMM().fit_frames(np.hstack([X, X]), labels)

@@ -571,7 +571,10 @@ class GestureHMM:
         X : ndarray, shape (k, d)
             Feature frames with :attr:`training_settings` (``emg_features(emg,
             model.training_settings)``; with ``features="auto"`` every candidate's columns): one
-            sequence, or several concatenated (``lengths``, as in hmmlearn).
+            sequence, or several concatenated (``lengths``, as in hmmlearn). With
+            ``features="auto"``, frames of the first candidate alone (the whole-window
+            log-variance, 8 columns, as before the third pass) are accepted too; the time scale
+            is then not chosen.
         labels : ndarray, shape (k,), int
             Gesture index per clean frame, -1 where unknown. Every gesture needs at least 3
             labelled frames. These fit the Gaussians.
@@ -588,10 +591,15 @@ class GestureHMM:
         labels = np.asarray(labels, dtype=int)
         if X.ndim != 2 or labels.shape != (X.shape[0],):
             raise InputError("X must be (k, d) and labels (k,)")
-        if X.shape[1] != self.training_settings.n_features:
+        candidates, union = self.feature_candidates, self.training_settings
+        first = dataclasses.replace(union, features=candidates[0])
+        if X.shape[1] != union.n_features and X.shape[1] == first.n_features:
+            # frames of the whole-window set only (fit_frames as before the third pass): the
+            # time scale cannot be chosen from them
+            candidates, union = (candidates[0],), first
+        elif X.shape[1] != union.n_features:
             raise InputError(f"feature frames have {X.shape[1]} values; training reads "
-                             f"{self.training_settings.n_features} "
-                             f"({self.training_settings.features!r})")
+                             f"{union.n_features} ({union.features!r})")
         if not np.all(np.isfinite(X)):
             raise InputError("feature frames contain NaN or infinite values")
         if X.shape[0] and np.all(np.ptp(X, axis=0) == 0):
@@ -612,10 +620,10 @@ class GestureHMM:
         info = {"n_frames": int(X.shape[0]), "n_labelled": int(counts.sum()),
                 "labelled_per_gesture": dict(zip(GESTURES, counts.tolist())),
                 "warnings": []}
-        choice = self._select(X, labels, truth, seq, floor, info)
-        columns = feature_columns(choice["features"], self.training_settings.features)
+        choice = self._select(X, labels, truth, seq, floor, info, candidates, union.features)
+        columns = feature_columns(choice["features"], union.features)
         X, floor = X[:, columns], floor[columns]
-        self.settings = dataclasses.replace(self.training_settings, features=choice["features"])
+        self.settings = dataclasses.replace(union, features=choice["features"])
         means, covars, intensity = sel.fit_gaussians(X, labels, choice["covariance_type"],
                                                      choice["shrinkage"], floor)
         self.covariance_type = choice["covariance_type"]
@@ -662,14 +670,14 @@ class GestureHMM:
                 out.append((cov, shrink))
         return out
 
-    def _select(self, X, labels, truth, seq, floor, info) -> dict:
-        """Choose every 'auto' setting on held-out folds; record the candidates' scores."""
+    def _select(self, X, labels, truth, seq, floor, info, feature_sets, union) -> dict:
+        """Choose every 'auto' setting on held-out folds (``X``: frames of feature set ``union``;
+        ``feature_sets``: the candidates among them); record the candidates' scores."""
         emissions = self._candidates()
         grid = sel.temporal_grid(self.self_transition, self.emission_weight)
         bw_options = [False, True] if self.baum_welch == "auto" else [bool(self.baum_welch)]
         if self.n_iter == 0:
             bw_options = [False]
-        feature_sets = self.feature_candidates
         default = {"features": feature_sets[0],
                    "covariance_type": emissions[0][0], "shrinkage": emissions[0][1],
                    "self_transition": grid[0][0] if len(grid) == 1 else 0.8,
@@ -699,7 +707,6 @@ class GestureHMM:
         results = []
         spurious_all: list[int] = []
         n_heldout = 0
-        union = self.training_settings.features
         columns = {f: feature_columns(f, union) for f in feature_sets}
         for features, (cov, shrink) in ((f, e) for f in feature_sets for e in emissions):
             Xf, floor_f = X[:, columns[features]], floor[columns[features]]
