@@ -757,7 +757,7 @@ class GestureHMM:
             bw_score = self._heldout_baum_welch(X[:, cols], labels, truth, seq, floor[cols],
                                                 plan, best)
             results.append({**best, "baum_welch": True, "heldout_accuracy": bw_score,
-                            "heldout_spurious_onsets": None})
+                            "heldout_spurious_onsets": None, "heldout_log_score": None})
             if False not in bw_options or bw_score > best["heldout_accuracy"] + 1e-12:
                 best = dict(results[-1])
         info["selection"] = {
