@@ -20,16 +20,23 @@ Data sets (every number is on frames the decoder was not trained on):
   cross-validated the same way.
 
 Decoders: ``default`` = ``GestureHMM()`` (everything chosen on held-out repetitions of the
-calibration); ``lda`` = scikit-learn LDA on per-window log-variance (0.5 s / 0.1 s, the same
+calibration, the feature scale too: log-variance over the whole 0.5 s window or its last
+0.4 / 0.3 / 0.2 s, or both scales -- on the same frames, frame times and labels as LDA);
+``lda`` = scikit-learn LDA on per-window log-variance (0.5 s / 0.1 s, the same
 labelled frames); ``per_window`` = the default's Gaussians without temporal smoothing;
 ``paper`` = ``GestureHMM.paper()``. Accuracy is over all frames (transitions included) against the
 majority true gesture of each window. *Spurious onsets per minute*
 (:func:`hsiopt.myo.gesture_selection.event_errors`): decoded gesture onsets that are not the first
 detection of a true gesture, per minute of decoded stream -- the errors a user sees as a swarm
-command nobody gave.
+command nobody gave. *Near a change*: accuracy on the frames within 0.5 s of a change of the frame
+truth (:func:`hsiopt.myo.gesture_evaluation.near_change`), where a decoder's reaction time shows.
 
-Outputs in ``out_dir``: ``folds.csv`` (every fold), ``table.csv`` (means and worst folds per set),
-``summary.json``, ``accuracy.png``.
+The *scale comparison* (``scales.csv``, ``scales.png``) runs the default decoder with each
+candidate feature set fixed on the same folds, beside what the held-out choice gave.
+
+Outputs in ``out_dir``: ``folds.csv`` (every fold, with the feature set the default chose),
+``table.csv`` (means, worst folds, held-out frames and one binomial standard error per set),
+``scales.csv``, ``summary.json``, ``accuracy.png``, ``scales.png``.
 """
 
 from __future__ import annotations
@@ -43,21 +50,17 @@ import numpy as np
 DECODERS = ("default", "lda", "per_window", "paper")
 #: per-fold key of a decoder's spurious onsets per minute
 SPURIOUS = {d: f"{d}_spurious_per_min" for d in DECODERS}
+#: per-fold key of a decoder's accuracy within 0.5 s of a change of the frame truth (the paper's
+#: decoder has other frames: not split)
+NEAR = {d: f"{d}_near_change" for d in DECODERS[:3]}
 REAL_MAP = "7=fist,3=spread,2=wave_up,1=wave_down,0=rest"
 REAL_ROOT = Path(__file__).resolve().parent.parent / "tests" / "fixtures" / "real"
 REAL_DIR = REAL_ROOT / "myo_readings_60186-1"
 REAL_NPZ = REAL_ROOT / "myo_readings_10000-1.npz"
 
 
-def _synthetic_fold(seed: int, live_seconds: float, short_repeated: bool) -> dict:
-    import warnings
-
-    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
-
-    from hsiopt.myo.features import emg_features
-    from hsiopt.myo.gesture_evaluation import LDA_SETTINGS
-    from hsiopt.myo.gesture_selection import event_errors
-    from hsiopt.myo.gestures import GestureHMM, protocol_frame_labels, window_labels
+def _synthetic_data(seed: int, live_seconds: float, short_repeated: bool):
+    """One synthetic fold's calibration EMG, live EMG and live per-sample labels."""
     from hsiopt.myo.synthetic import (
         calibration_schedule,
         random_schedule,
@@ -76,6 +79,20 @@ def _synthetic_fold(seed: int, live_seconds: float, short_repeated: bool) -> dic
     if short_repeated:  # ~100 Hz samples, each repeated: the stream stays 200 Hz
         cal = np.repeat(cal[::2], 2, axis=0)[:cal.shape[0]]
         live = np.repeat(live[::2], 2, axis=0)[:live.shape[0]]
+    return cal, live, labels
+
+
+def _synthetic_fold(seed: int, live_seconds: float, short_repeated: bool) -> dict:
+    import warnings
+
+    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+
+    from hsiopt.myo.features import emg_features
+    from hsiopt.myo.gesture_evaluation import LDA_SETTINGS, NEAR_CHANGE_S, near_change
+    from hsiopt.myo.gesture_selection import event_errors
+    from hsiopt.myo.gestures import GestureHMM, protocol_frame_labels, window_labels
+
+    cal, live, labels = _synthetic_data(seed, live_seconds, short_repeated)
     out = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -85,6 +102,10 @@ def _synthetic_fold(seed: int, live_seconds: float, short_repeated: bool) -> dic
         out[name] = float(np.mean(states == truth))
         minutes = states.size * settings.shift_s / 60.0
         out[SPURIOUS[name]] = event_errors(states, truth)[0] / minutes
+        if name in NEAR:
+            near = near_change(truth, int(round(NEAR_CHANGE_S / settings.shift_s)))
+            out[NEAR[name]] = float(np.mean(states[near] == truth[near]))
+        out.setdefault("frames", states.size)
 
     truth, _ = window_labels(labels, default.settings)
     score("default", default.decode(live).states, truth, default.settings)
@@ -108,8 +129,43 @@ def synthetic_fold_point(live_seconds: float, point: tuple[int, bool]) -> dict:
     return _synthetic_fold(fold_seed, live_seconds, short_repeated)
 
 
-def _real_folds() -> list[dict]:
-    """The 60186 excerpt (text recordings with a label column)."""
+def scale_fold_point(live_seconds: float, point: tuple[int, bool, str]) -> dict:
+    """One synthetic fold ``(seed, short_repeated, features)`` of the scale comparison: the
+    default decoder with its feature set fixed (every other choice still made on held-out
+    repetitions of the calibration); accuracy overall and within 0.5 s of a label change."""
+    import warnings
+
+    from hsiopt.myo.gesture_evaluation import NEAR_CHANGE_S, near_change
+    from hsiopt.myo.gestures import GestureHMM, window_labels
+
+    fold_seed, short_repeated, features = point
+    cal, live, labels = _synthetic_data(fold_seed, live_seconds, short_repeated)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = GestureHMM(features=features).fit_calibration(cal)
+    truth, _ = window_labels(labels, model.settings)
+    states = model.decode(live).states
+    near = near_change(truth, int(round(NEAR_CHANGE_S / model.settings.shift_s)))
+    return {"accuracy": float(np.mean(states == truth)),
+            "near_change": float(np.mean(states[near] == truth[near]))}
+
+
+def _real_scale_folds(emg, labels, folds: str, features: str) -> list[dict]:
+    import warnings
+
+    from hsiopt.myo.gesture_evaluation import cross_validate
+    from hsiopt.myo.gestures import GestureHMM
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = cross_validate(emg, labels, lambda: GestureHMM(features=features), folds=folds,
+                                baseline=False)
+    return [{"accuracy": r["accuracy"], "near_change": r["near_change_accuracy"]}
+            for r in result["folds"]]
+
+
+def _real_60186_data():
+    """The 60186 excerpt (text recordings with a label column), as one recording."""
     from hsiopt.myo.gestures import map_labels, parse_label_map
     from hsiopt.myo.recording import read_labels, read_recording
 
@@ -120,7 +176,15 @@ def _real_folds() -> list[dict]:
         values, _ = read_labels(rec.paths["emg"], None, len(rec.emg))
         emg.append(rec.emg.emg)
         labels.append(map_labels(values, mapping))
-    return _cross_validated([np.vstack(emg)], [np.concatenate(labels)], "auto")
+    return [np.vstack(emg)], [np.concatenate(labels)], "auto"
+
+
+def _real_10000_data():
+    emg, labels = load_real_npz()
+    return [np.vstack(emg)], [np.concatenate(labels)], "repetition"
+
+
+REAL_SETS = {"real_60186": _real_60186_data, "real_10000": _real_10000_data}
 
 
 def load_real_npz(path: str | Path = REAL_NPZ) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -136,11 +200,6 @@ def load_real_npz(path: str | Path = REAL_NPZ) -> tuple[list[np.ndarray], list[n
         emg = [data[f"emg_{c}"] for c in codes]
         labels = [map_labels(data[f"label_{c}"].astype(int), mapping) for c in codes]
     return emg, labels
-
-
-def _real_npz_folds() -> list[dict]:
-    emg, labels = load_real_npz()
-    return _cross_validated([np.vstack(emg)], [np.concatenate(labels)], "repetition")
 
 
 def _cross_validated(emg, labels, folds: str) -> list[dict]:
@@ -169,7 +228,10 @@ def _cross_validated(emg, labels, folds: str) -> list[dict]:
                      SPURIOUS["lda"]: r["lda_spurious_onsets_per_min"],
                      SPURIOUS["per_window"]: r["per_window_spurious_onsets_per_min"],
                      SPURIOUS["paper"]: p.get("spurious_onsets_per_min"),
-                     "chosen": r["chosen"]})
+                     NEAR["default"]: r["near_change_accuracy"],
+                     NEAR["lda"]: r["lda_near_change_accuracy"],
+                     NEAR["per_window"]: r["per_window_near_change_accuracy"],
+                     "frames": r["n_frames"], "chosen": r["chosen"]})
     return rows
 
 
@@ -191,14 +253,18 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
     results = map_tasks(synthetic_fold_point, grid, scheduler, shared=(live_seconds,))
     folds: dict[str, list[dict]] = {"synthetic": results[:n_seeds],
                                     "synthetic_short_repeated": results[n_seeds:]}
-    folds["real_60186"] = _real_folds()
-    folds["real_10000"] = _real_npz_folds()
+    real = {name: load() for name, load in REAL_SETS.items()}
+    for name, data in real.items():
+        folds[name] = _cross_validated(*data)
 
     fold_rows, table = [], []
     for name, rows in folds.items():
         for i, row in enumerate(rows, start=1):
-            fold_rows.append({"set": name, "fold": i, **{d: row[d] for d in DECODERS},
+            fold_rows.append({"set": name, "fold": i, "frames": row["frames"],
+                              **{d: row[d] for d in DECODERS},
                               **{SPURIOUS[d]: row[SPURIOUS[d]] for d in DECODERS},
+                              **{NEAR[d]: row[NEAR[d]] for d in NEAR},
+                              "features": (row.get("chosen") or {}).get("features"),
                               "chosen": json.dumps(row.get("chosen"))})
         entry = {"set": name, "folds": len(rows)}
         for d in DECODERS:
@@ -208,9 +274,20 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
         for d in DECODERS:
             values = [r[SPURIOUS[d]] for r in rows if r[SPURIOUS[d]] is not None]
             entry[SPURIOUS[d]] = float(np.mean(values)) if values else None
+        for d in NEAR:
+            values = [r[NEAR[d]] for r in rows if r[NEAR[d]] is not None]
+            entry[NEAR[d]] = float(np.mean(values)) if values else None
+        entry["frames"] = int(sum(r["frames"] for r in rows))
+        # one binomial standard error of a frame accuracy at the default's level over these
+        # frames (frames of one stretch are correlated: the true uncertainty is larger)
+        a = entry["default"]
+        entry["default_se"] = float(np.sqrt(a * (1 - a) / entry["frames"]))
         entry["default_minus_lda"] = entry["default"] - entry["lda"]
         entry["default_minus_per_window"] = entry["default"] - entry["per_window"]
         table.append(entry)
+
+    scale_rows = _scale_comparison(seed, n_seeds, live_seconds, scheduler, real, table,
+                                   folds)
 
     def csv_text(rows):
         import io
@@ -223,11 +300,48 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
 
     write_text_atomic(out / "folds.csv", csv_text(fold_rows))
     write_text_atomic(out / "table.csv", csv_text(table))
+    write_text_atomic(out / "scales.csv", csv_text(scale_rows))
     summary = {"quick": quick, "seed": seed, "seeds": n_seeds, "live_seconds": live_seconds,
-               "table": table, "folds": fold_rows}
+               "table": table, "folds": fold_rows, "scales": scale_rows}
     write_json_atomic(out / "summary.json", summary)
     _figure(folds, table, out, quick, save_figure_atomic)
+    _scale_figure(scale_rows, table, out, quick, save_figure_atomic)
     return summary
+
+
+def _scale_comparison(seed, n_seeds, live_seconds, scheduler, real, table,
+                      folds) -> list[dict]:
+    """The default decoder with each candidate feature set fixed, on the study's folds: the
+    evidence for (or against) the scale candidates, beside what the held-out selection chose
+    ("auto", the default). Every other training choice is still made on held-out repetitions."""
+    from hsiopt.myo.gesture_selection import FEATURE_CANDIDATES
+    from hsiopt.sweep.engine import map_tasks
+
+    grid = [(seed * 1000 + k, short, f) for f in FEATURE_CANDIDATES for short in (False, True)
+            for k in range(n_seeds)]
+    results = map_tasks(scale_fold_point, grid, scheduler, shared=(live_seconds,))
+    per_set: dict[tuple[str, str], list[dict]] = {}
+    for (_, short, f), r in zip(grid, results):
+        per_set.setdefault(("synthetic_short_repeated" if short else "synthetic", f), []).append(r)
+    for name, data in real.items():
+        for f in FEATURE_CANDIDATES:
+            per_set[(name, f)] = _real_scale_folds(*data, f)
+    rows = []
+    for entry in table:
+        name = entry["set"]
+        for f in FEATURE_CANDIDATES + ("auto",):
+            got = (per_set[(name, f)] if f != "auto" else
+                   [{"accuracy": r["default"], "near_change": r[NEAR["default"]]}
+                    for r in folds[name]])
+            acc = [r["accuracy"] for r in got]
+            near = [r["near_change"] for r in got if r["near_change"] is not None]
+            rows.append({"set": name, "features": f, "folds": len(got),
+                         "accuracy": float(np.mean(acc)), "worst": float(np.min(acc)),
+                         "near_change": float(np.mean(near)) if near else None,
+                         "minus_lda": float(np.mean(acc)) - entry["lda"],
+                         "fold_accuracies": " ".join(f"{a:.4f}" for a in acc)})
+    return rows
+
 
 
 def _figure(folds, table, out, quick, save):
@@ -245,13 +359,14 @@ def _figure(folds, table, out, quick, save):
                                          "repeated samples",
              "real_60186": "real Myo excerpt\n(participant 60186)",
              "real_10000": "real Myo, 2 repetitions\n(participant 10000)"}
-    fig, (ax, bx) = plt.subplots(2, 1, figsize=(10, 7.6), sharex=True,
-                                 gridspec_kw={"height_ratios": [3, 2]})
+    fig, (ax, nx, bx) = plt.subplots(3, 1, figsize=(10, 9.6), sharex=True,
+                                     gridspec_kw={"height_ratios": [3, 2, 2]})
     names = list(folds)
     width = 0.2
     for j, d in enumerate(DECODERS):
         x = np.arange(len(names)) + (j - 1.5) * width
-        for axis, key in ((ax, d), (bx, SPURIOUS[d])):
+        panels = [(ax, d), (bx, SPURIOUS[d])] + ([(nx, NEAR[d])] if d in NEAR else [])
+        for axis, key in panels:
             means = [next(t[key] for t in table if t["set"] == n) for n in names]
             axis.bar(x, [m if m is not None else 0 for m in means], width, color=colours[d],
                      label=labels[d], alpha=0.8)
@@ -261,22 +376,76 @@ def _figure(folds, table, out, quick, save):
                 if not values:
                     axis.text(xi, axis.get_ylim()[1] * 0.02, "n/a", ha="center", fontsize=7,
                               rotation=90, va="bottom")
+    for xi, n in enumerate(names):
+        entry = next(t for t in table if t["set"] == n)
+        ax.text(xi, 1.005, f"default - LDA {entry['default_minus_lda']:+.3f}", ha="center",
+                va="bottom", fontsize=7)
     bx.set_xticks(np.arange(len(names)))
     bx.set_xticklabels([ticks.get(n, n) for n in names], fontsize=8)
     ax.set_ylabel("held-out frame accuracy")
-    ax.set_ylim(0.0, 1.05)
+    ax.set_ylim(0.0, 1.07)
     ax.axhline(0.75, color="grey", lw=0.8, ls=":")
     ax.legend(loc="lower left", fontsize=8, ncol=2)
     ax.set_title("Gesture decoding on held-out frames (bars: mean; dots: folds)"
                  + (" [quick]" if quick else ""), fontsize=10)
+    nx.set_ylabel("accuracy within 0.5 s\nof a label change")
+    nx.set_ylim(0.0, 1.05)
     bx.set_ylabel("spurious onsets per minute\n(lower is better)")
     bx.set_ylim(bottom=0.0)
-    fig.text(0.01, 0.01, "Paper's decoder: mean/std, diagonal, 1 s/0.2 s, Baum-Welch, untempered "
-             "(as the paper describes it). Default, per-window, stress cases: our choices. "
-             "Dotted line: 0.75.\nSpurious onset: a decoded gesture onset that is not the "
-             "first detection of a true gesture (a command nobody gave).", fontsize=7)
-    fig.tight_layout(rect=(0, 0.045, 1, 1))
+    fig.text(0.01, 0.005, "Paper's decoder: mean/std, diagonal, 1 s/0.2 s, Baum-Welch, "
+             "untempered (as the paper describes it; its 1 s frames are not split by label "
+             "changes).\nDefault (feature scale chosen on held-out repetitions of the "
+             "calibration), per-window and the stress cases: our choices. LDA: log-variance, "
+             "0.5 s/0.1 s, the same frames and labels.\nDotted line: 0.75. Spurious onset: a "
+             "decoded gesture onset that is not the first detection of a true gesture (a "
+             "command nobody gave).", fontsize=7)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     save(fig, out / "accuracy.png", dpi=110)
+    plt.close(fig)
+
+
+def _scale_figure(rows, table, out, quick, save):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [t["set"] for t in table]
+    titles = {"synthetic": "synthetic, 1-min calibration",
+              "synthetic_short_repeated": "synthetic stress (set-2-like)",
+              "real_60186": "real Myo excerpt (60186)",
+              "real_10000": "real Myo, 2 repetitions (10000)"}
+    fig, axes = plt.subplots(1, len(names), figsize=(13, 4.4), sharey=True)
+    for axis, name in zip(np.atleast_1d(axes), names):
+        mine = [r for r in rows if r["set"] == name]
+        lda = next(t["lda"] for t in table if t["set"] == name)
+        x = np.arange(len(mine))
+        colours = ["tab:blue" if r["features"] == "auto" else "tab:cyan" for r in mine]
+        axis.bar(x, [r["accuracy"] for r in mine], 0.7, color=colours, alpha=0.85)
+        for xi, r in zip(x, mine):
+            values = [float(v) for v in r["fold_accuracies"].split()]
+            axis.plot([xi] * len(values), values, "k.", ms=3)
+        axis.axhline(lda, color="tab:orange", lw=1.5, label="LDA baseline (same frames)")
+        axis.axhline(lda + 0.01, color="tab:orange", lw=1, ls="--", label="LDA + 0.01 (target)")
+        axis.set_xticks(x)
+        short = {"logvar": "0.5", "logvar@0.4": "0.4", "logvar@0.3": "0.3",
+                 "logvar@0.2": "0.2", "logvar+logvar@0.2": "0.5\n+0.2", "auto": "auto"}
+        axis.set_xticklabels([short.get(r["features"], r["features"]) for r in mine],
+                             fontsize=8)
+        axis.set_xlabel("log-variance over the window's last ... s", fontsize=8)
+        axis.set_title(titles.get(name, name), fontsize=9)
+    np.atleast_1d(axes)[0].set_ylabel("held-out frame accuracy (axis from 0.88)")
+    np.atleast_1d(axes)[0].set_ylim(0.88, 1.0)
+    np.atleast_1d(axes)[0].legend(loc="lower left", fontsize=7)
+    fig.suptitle("Feature time scale of the default decoder (ours): log-variance over the whole "
+                 "0.5 s window or its last 0.4/0.3/0.2 s, same frames and labels"
+                 + (" [quick]" if quick else ""), fontsize=10)
+    fig.text(0.01, 0.01, "Light bars: the scale fixed (0.5 = the whole window; 0.5+0.2 = both "
+             "side by side), every other choice made on held-out repetitions;\ndark bar 'auto': "
+             "the default, which also chooses the scale on held-out repetitions of each "
+             "calibration (never on the test folds). Dots: folds.", fontsize=7)
+    fig.tight_layout(rect=(0, 0.05, 1, 0.95))
+    save(fig, out / "scales.png", dpi=110)
     plt.close(fig)
 
 

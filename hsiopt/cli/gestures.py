@@ -179,8 +179,11 @@ def _add_model_options(parser) -> None:
                         help="the paper's decoder: mean_std features, diagonal covariance, 1 s / "
                              "0.2 s windows, Baum-Welch always, untempered forward recursion")
     parser.add_argument("--features", default=None,
-                        help="feature set: logvar (default), mean_std (the paper's), mav, rms, wl, "
-                             "mav_wl, logvar_wl or a '+'-list of mean,std,var,mav,rms,wl,logvar")
+                        help="feature set: auto (default: log-variance over the whole window "
+                             "or its last 0.4/0.3/0.2 s, chosen on held-out repetitions), "
+                             "logvar, mean_std (the paper's), mav, rms, wl, mav_wl, logvar_wl, "
+                             "or a '+'-list of mean,std,var,mav,rms,wl,logvar,... each "
+                             "optionally @SECONDS (over the window's last SECONDS: logvar@0.3)")
     parser.add_argument("--covariance", choices=("auto", "tied", "full", "diag"), default=None,
                         help="emission covariance (auto: chosen on held-out repetitions)")
     parser.add_argument("--shrinkage", type=_shrinkage, default=None,
@@ -218,7 +221,7 @@ def _model_factory(args):
         GestureHMM.paper(rate=args.rate)
         return lambda: GestureHMM.paper(rate=args.rate)
     bw = {"auto": "auto", "always": True, "never": False, None: "auto"}[args.baum_welch]
-    kwargs = dict(features=args.features or "logvar", window_s=args.window or 0.5,
+    kwargs = dict(features=args.features or "auto", window_s=args.window or 0.5,
                   shift_s=args.shift or 0.1, rate=args.rate,
                   covariance_type=args.covariance or "auto",
                   shrinkage="auto" if args.shrinkage is None else args.shrinkage,
@@ -397,7 +400,11 @@ def run_train(args: argparse.Namespace) -> int:
         "selection": {
             "folds": selection.get("folds", 0),
             "scheme": selection.get("scheme"),
+            "rule": selection.get("rule"),
+            "heldout_frames": selection.get("heldout_frames"),
+            "chosen": selection.get("chosen"),
             "heldout_accuracy": selection.get("heldout_accuracy"),
+            "heldout_spurious_onsets": selection.get("heldout_spurious_onsets"),
             "per_window_heldout_accuracy": selection.get("per_window_heldout_accuracy"),
             "candidates": selection.get("candidates", []),
         },
@@ -410,7 +417,10 @@ def run_train(args: argparse.Namespace) -> int:
         f"{model.settings.window_s:g} s / {model.settings.shift_s:g} s, {where}, "
         f"{info['n_frames']} frames "
         f"({', '.join(f'{k} {v}' for k, v in info['labelled_per_gesture'].items())} labelled)\n"
-        f"chosen: {model.covariance_type} covariance"
+        "chosen: "
+        + (f"{model.settings.features} of {len(model.feature_candidates)} feature sets, "
+           if len(model.feature_candidates) > 1 else "")
+        + f"{model.covariance_type} covariance"
         + (f" (shrinkage {model.shrinkage})" if model.covariance_type != "diag" else "")
         + f", self-transition {model.self_transition:g}, emission weight "
         f"{model.emission_weight:g}, Baum-Welch "
