@@ -1,5 +1,5 @@
 """Held-out gesture-decoding accuracy and spurious onsets: hsiopt's default decoder, an LDA
-baseline, the per-window classifier and the paper's decoder, on four data sets.
+baseline, the per-window classifier and the paper's decoder, on five data sets.
 
 Data sets (every number is on frames the decoder was not trained on):
 
@@ -18,6 +18,11 @@ Data sets (every number is on frames the decoder was not trained on):
   ``tests/fixtures/real/myo_readings_10000-1.npz``): two full repetitions of each gesture, so
   2 folds leave one repetition out (``folds="repetition"``). The paper's decoder is
   cross-validated the same way.
+- ``real_10101``: a third participant of the same dataset (10101-1,
+  ``tests/fixtures/real/myo_readings_10101-1.npz``), pulled the same way and evaluated the same
+  way as ``real_10000``. **Confirmatory**: it was added after every design choice of the decoder
+  and its defaults had been made (on the sets above) and was used for none of them -- it is the
+  only set here on which nothing was tuned, even indirectly.
 
 Decoders: ``default`` = ``GestureHMM()`` (everything chosen on held-out repetitions of the
 calibration, the feature scale too: log-variance over the whole 0.5 s window or its last
@@ -57,6 +62,8 @@ REAL_MAP = "7=fist,3=spread,2=wave_up,1=wave_down,0=rest"
 REAL_ROOT = Path(__file__).resolve().parent.parent / "tests" / "fixtures" / "real"
 REAL_DIR = REAL_ROOT / "myo_readings_60186-1"
 REAL_NPZ = REAL_ROOT / "myo_readings_10000-1.npz"
+#: the confirmatory participant: added after the design, used for no decision
+REAL_NPZ_CONFIRMATORY = REAL_ROOT / "myo_readings_10101-1.npz"
 
 
 def _synthetic_data(seed: int, live_seconds: float, short_repeated: bool):
@@ -179,12 +186,14 @@ def _real_60186_data():
     return [np.vstack(emg)], [np.concatenate(labels)], "auto"
 
 
-def _real_10000_data():
-    emg, labels = load_real_npz()
+def _real_npz_data(path):
+    emg, labels = load_real_npz(path)
     return [np.vstack(emg)], [np.concatenate(labels)], "repetition"
 
 
-REAL_SETS = {"real_60186": _real_60186_data, "real_10000": _real_10000_data}
+REAL_SETS = {"real_60186": _real_60186_data,
+             "real_10000": lambda: _real_npz_data(REAL_NPZ),
+             "real_10101": lambda: _real_npz_data(REAL_NPZ_CONFIRMATORY)}
 
 
 def load_real_npz(path: str | Path = REAL_NPZ) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -358,8 +367,9 @@ def _figure(folds, table, out, quick, save):
              "synthetic_short_repeated": "synthetic stress (set-2-like)\n15 s calibration, "
                                          "repeated samples",
              "real_60186": "real Myo excerpt\n(participant 60186)",
-             "real_10000": "real Myo, 2 repetitions\n(participant 10000)"}
-    fig, (ax, nx, bx) = plt.subplots(3, 1, figsize=(10, 9.6), sharex=True,
+             "real_10000": "real Myo, 2 repetitions\n(participant 10000)",
+             "real_10101": "real Myo, 2 repetitions\n(participant 10101,\nconfirmatory)"}
+    fig, (ax, nx, bx) = plt.subplots(3, 1, figsize=(11, 9.8), sharex=True,
                                      gridspec_kw={"height_ratios": [3, 2, 2]})
     names = list(folds)
     width = 0.2
@@ -380,6 +390,9 @@ def _figure(folds, table, out, quick, save):
         entry = next(t for t in table if t["set"] == n)
         ax.text(xi, 1.005, f"default - LDA {entry['default_minus_lda']:+.3f}", ha="center",
                 va="bottom", fontsize=7)
+    if "real_10101" in names:  # the confirmatory set, apart from the sets the design looked at
+        for axis in (ax, nx, bx):
+            axis.axvline(names.index("real_10101") - 0.5, color="k", lw=0.8, ls="--")
     bx.set_xticks(np.arange(len(names)))
     bx.set_xticklabels([ticks.get(n, n) for n in names], fontsize=8)
     ax.set_ylabel("held-out frame accuracy")
@@ -398,7 +411,8 @@ def _figure(folds, table, out, quick, save):
              "calibration), per-window and the stress cases: our choices. LDA: log-variance, "
              "0.5 s/0.1 s, the same frames and labels.\nDotted line: 0.75. Spurious onset: a "
              "decoded gesture onset that is not the first detection of a true gesture (a "
-             "command nobody gave).", fontsize=7)
+             "command nobody gave). Right of the dashed line: participant 10101, added after "
+             "every design choice and used for none (confirmatory).", fontsize=7)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     save(fig, out / "accuracy.png", dpi=110)
     plt.close(fig)
@@ -414,8 +428,9 @@ def _scale_figure(rows, table, out, quick, save):
     titles = {"synthetic": "synthetic, 1-min calibration",
               "synthetic_short_repeated": "synthetic stress (set-2-like)",
               "real_60186": "real Myo excerpt (60186)",
-              "real_10000": "real Myo, 2 repetitions (10000)"}
-    fig, axes = plt.subplots(1, len(names), figsize=(13, 4.4), sharey=True)
+              "real_10000": "real Myo, 2 repetitions (10000)",
+              "real_10101": "real Myo (10101, confirmatory)"}
+    fig, axes = plt.subplots(1, len(names), figsize=(3.1 * len(names), 4.4), sharey=True)
     for axis, name in zip(np.atleast_1d(axes), names):
         mine = [r for r in rows if r["set"] == name]
         lda = next(t["lda"] for t in table if t["set"] == name)

@@ -17,7 +17,7 @@ def test_decoder_accuracy_study_quick(tmp_path):
     with (tmp_path / "folds.csv").open() as handle:
         folds = list(csv.DictReader(handle))
     sets = {row["set"] for row in folds}
-    assert sets == {"synthetic", "synthetic_short_repeated", "real_60186", "real_10000"}
+    assert sets == {"synthetic", "synthetic_short_repeated", "real_60186", "real_10000", "real_10101"}
     for entry in summary["table"]:
         rows = [r for r in folds if r["set"] == entry["set"]]
         assert entry["folds"] == len(rows)
@@ -60,3 +60,28 @@ def test_decoder_accuracy_study_quick(tmp_path):
     fold = next(r for r in summary["folds"] if r["set"] == "synthetic_short_repeated" and r["fold"] == 2)
     assert all(fold[d] == again[d] for d in DECODERS)
     assert all(fold[SPURIOUS[d]] == again[SPURIOUS[d]] for d in DECODERS)
+
+
+def test_confirmatory_fixture_layout():
+    """The third participant's NPZ (added after the design; see tests/fixtures/real/README.md):
+    v1 layout, int8 rows in the original order, each file rest / gesture / rest / gesture / rest
+    with two gesture blocks of ~5 s at 200 Hz, and the loader maps its labels by REAL_MAP."""
+    from hsiopt.myo.gestures import GESTURES
+    from studies.decoder_accuracy import REAL_NPZ_CONFIRMATORY, load_real_npz
+
+    codes = {7: "fist", 3: "spread", 2: "wave_up", 1: "wave_down"}
+    with np.load(REAL_NPZ_CONFIRMATORY) as data:
+        assert str(data["format"]) == "hsiopt-labelled-emg" and int(data["format_version"]) == 1
+        assert "10101-1" in str(data["source"])
+        for code in codes:
+            emg, label = data[f"emg_{code}"], data[f"label_{code}"]
+            assert emg.dtype == np.int8 and emg.shape == (len(label), 8)
+            assert set(np.unique(label)) == {0, code}
+            changes = np.flatnonzero(np.diff(label)) + 1
+            assert len(changes) == 4 and label[0] == 0
+            blocks = np.diff(changes)[::2]          # the two gesture blocks, in samples
+            assert np.all(np.abs(blocks - 1000) < 50)
+    emg, labels = load_real_npz(REAL_NPZ_CONFIRMATORY)
+    for code, e, lab in zip(codes, emg, labels):
+        assert e.shape == (len(lab), 8)
+        assert set(np.unique(lab)) == {GESTURES.index(codes[code]), GESTURES.index("rest")}
