@@ -411,9 +411,9 @@ def _figure(folds, table, out, quick, save):
              "calibration), per-window and the stress cases: our choices. LDA: log-variance, "
              "0.5 s/0.1 s, the same frames and labels.\nDotted line: 0.75. Spurious onset: a "
              "decoded gesture onset that is not the first detection of a true gesture (a "
-             "command nobody gave). Right of the dashed line: participant 10101, added after "
-             "every design choice and used for none (confirmatory).", fontsize=7)
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
+             "command nobody gave).\nRight of the dashed line: participant 10101, added after "
+             "every design choice of the decoder and used for none (confirmatory).", fontsize=7)
+    fig.tight_layout(rect=(0, 0.065, 1, 1))
     save(fig, out / "accuracy.png", dpi=110)
     plt.close(fig)
 
@@ -430,7 +430,7 @@ def _scale_figure(rows, table, out, quick, save):
               "real_60186": "real Myo excerpt (60186)",
               "real_10000": "real Myo, 2 repetitions (10000)",
               "real_10101": "real Myo (10101, confirmatory)"}
-    fig, axes = plt.subplots(1, len(names), figsize=(3.1 * len(names), 4.4), sharey=True)
+    fig, axes = plt.subplots(1, len(names), figsize=(3.1 * len(names), 4.4))
     for axis, name in zip(np.atleast_1d(axes), names):
         mine = [r for r in rows if r["set"] == name]
         lda = next(t["lda"] for t in table if t["set"] == name)
@@ -449,8 +449,10 @@ def _scale_figure(rows, table, out, quick, save):
                              fontsize=8)
         axis.set_xlabel("log-variance over the window's last ... s", fontsize=8)
         axis.set_title(titles.get(name, name), fontsize=9)
-    np.atleast_1d(axes)[0].set_ylabel("held-out frame accuracy (axis from 0.88)")
-    np.atleast_1d(axes)[0].set_ylim(0.88, 1.0)
+        # each panel's axis starts a little below its lowest fold or LDA, on a 0.02 grid
+        low = min([lda] + [float(v) for r in mine for v in r["fold_accuracies"].split()])
+        axis.set_ylim(np.floor((low - 0.01) * 50) / 50, 1.0)
+    np.atleast_1d(axes)[0].set_ylabel("held-out frame accuracy\n(axes do not start at 0)")
     np.atleast_1d(axes)[0].legend(loc="lower left", fontsize=7)
     fig.suptitle("Feature time scale of the default decoder (ours): log-variance over the whole "
                  "0.5 s window or its last 0.4/0.3/0.2 s, same frames and labels"
