@@ -86,30 +86,54 @@ def certificate_point(decades: float, horizon: int, seed: int) -> dict:
     }
 
 
-def instance_point(horizon: int, runs: list, instance_seed: int) -> dict:
-    """One random instance: the exact solution, its certified lower bound and every pruned run.
+def instance_point(horizon: int, item: tuple) -> dict:
+    """One task of the study's instances: the exact solution of an instance, or one pruned run.
 
-    A pure function of its arguments (the instance is ``random_problem(..., seed=instance_seed)``)
-    but for the ``seconds``, which are measured where the instance runs; the study's instances
-    run through :func:`hsiopt.sweep.map_tasks`.
+    ``item`` is ``(instance_seed, None)`` for the exact solution and its certified lower bound, or
+    ``(instance_seed, (rule, eps))`` for one pruned run (``rule`` ``"additive"`` or
+    ``"relative"``). A pure function of its arguments (the instance is
+    ``random_problem(..., seed=instance_seed)``) but for the ``seconds``, which are measured where
+    the task runs. One task per run, not per instance, so that a cluster's workers share an
+    instance whose eps = 0 run alone takes most of the study's time (:func:`main` puts the
+    parts back together).
     """
-    from hsiopt.dslqr.certificates import certified_lower_bound
     from hsiopt.dslqr.problem import random_problem
     from hsiopt.dslqr.solve import solve
 
+    instance_seed, run = item
     problem = random_problem(n_states=3, n_modes=3, horizon=horizon, seed=instance_seed)
-    exact = solve(problem, "exact")
-    bound = certified_lower_bound(problem, exact.states)
-    out = {"seed": instance_seed, "v_star": exact.value, "lower_bound": bound["lower_bound"],
-           "lower_bound_sdp": bound["sdp_bound"], "lower_bound_prefix_steps": bound["prefix_steps"],
-           "exact_modes": exact.modes.tolist(), "exact_seconds": exact.seconds,
-           "exact_set_sizes": list(exact.set_sizes), "runs": []}
-    for rule, eps in runs:
-        start = time.perf_counter()
-        sol = solve(problem, "pruned", eps=eps, relative=(rule == "relative"))
-        out["runs"].append({"set_sizes": list(sol.set_sizes), "value": sol.value,
-                            "policy_cost": sol.policy_cost, "w_n": sol.w_n,
-                            "seconds": time.perf_counter() - start})
+    if run is None:
+        from hsiopt.dslqr.certificates import certified_lower_bound
+
+        exact = solve(problem, "exact")
+        bound = certified_lower_bound(problem, exact.states)
+        return {"seed": instance_seed, "v_star": exact.value, "lower_bound": bound["lower_bound"],
+                "lower_bound_sdp": bound["sdp_bound"],
+                "lower_bound_prefix_steps": bound["prefix_steps"],
+                "exact_modes": exact.modes.tolist(), "exact_seconds": exact.seconds,
+                "exact_set_sizes": list(exact.set_sizes)}
+    rule, eps = run
+    start = time.perf_counter()
+    sol = solve(problem, "pruned", eps=eps, relative=(rule == "relative"))
+    return {"set_sizes": list(sol.set_sizes), "value": sol.value, "policy_cost": sol.policy_cost,
+            "w_n": sol.w_n, "seconds": time.perf_counter() - start}
+
+
+def instances(seeds, horizon: int, runs: list, scheduler=None) -> list[dict]:
+    """The exact solution and every pruned run of each instance, one task each.
+
+    Returns, per seed, :func:`instance_point`'s exact part with ``runs``: the pruned runs' results
+    in the order of ``runs``. The tasks run through :func:`hsiopt.sweep.map_tasks` on
+    ``scheduler`` (``None``: here).
+    """
+    from hsiopt.sweep.engine import map_tasks
+
+    seeds = [int(s) for s in seeds]
+    items = [(s, None) for s in seeds] + [(s, run) for s in seeds for run in runs]
+    parts = iter(map_tasks(instance_point, items, scheduler, shared=(horizon,)))
+    out = [next(parts) for _ in seeds]
+    for inst in out:
+        inst["runs"] = [next(parts) for _ in runs]
     return out
 
 
@@ -177,7 +201,7 @@ def main(out_dir, seed: int = 0, quick: bool = False, scheduler=None) -> dict:
     import matplotlib.pyplot as plt
     from matplotlib.ticker import NullFormatter
 
-    from hsiopt.sweep.engine import dask_client, map_tasks
+    from hsiopt.sweep.engine import dask_client
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -198,12 +222,11 @@ def main(out_dir, seed: int = 0, quick: bool = False, scheduler=None) -> dict:
     sub_policy = {run: np.zeros(n_instances) for run in runs}
     seconds = {run: np.zeros(n_instances) for run in runs}
     with dask_client(scheduler) as client:  # one cluster for both grids
-        instances = map_tasks(instance_point, [seed + j for j in range(n_instances)], client,
-                              shared=(horizon, runs))
+        solved = instances([seed + j for j in range(n_instances)], horizon, runs, scheduler=client)
         # figure 3's numbers: certificates checked against exact V* (held-out seeds 1000 + seed + j)
         checks = certificate_check(range(1000 + seed, 1000 + seed + (4 if quick else 40)),
                                    scheduler=client)
-    for j, inst in enumerate(instances):
+    for j, inst in enumerate(solved):
         v_star, lb = inst["v_star"], inst["lower_bound"]
         exact_sizes[j] = inst["exact_set_sizes"]
         per_instance.append({k: inst[k] for k in ("seed", "v_star", "lower_bound", "lower_bound_sdp",

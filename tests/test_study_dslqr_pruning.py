@@ -64,3 +64,21 @@ def test_dslqr_pruning_quick(tmp_path):
     for inst in saved["per_instance"]:
         problem = random_problem(n_states=3, n_modes=m, horizon=horizon, seed=inst["seed"])
         assert inst["v_star"] == pytest.approx(solve(problem, "brute").value, rel=1e-9)
+
+
+def test_instances_puts_each_run_back_with_its_instance():
+    """One task per pruned run: the reassembled result equals solving each run directly."""
+    from hsiopt.dslqr.problem import random_problem
+    from hsiopt.dslqr.solve import solve
+
+    runs = [("additive", 0.0), ("additive", 0.5), ("relative", 0.05)]
+    solved = dslqr_pruning.instances([3, 4], horizon=3, runs=runs)
+    assert [inst["seed"] for inst in solved] == [3, 4]
+    for inst in solved:
+        problem = random_problem(n_states=3, n_modes=3, horizon=3, seed=inst["seed"])
+        assert inst["v_star"] == pytest.approx(solve(problem, "exact").value, rel=1e-12)
+        assert len(inst["runs"]) == len(runs)
+        for (rule, eps), run in zip(runs, inst["runs"]):
+            direct = solve(problem, "pruned", eps=eps, relative=(rule == "relative"))
+            assert run["value"] == pytest.approx(direct.value, rel=1e-12)
+            assert run["set_sizes"] == list(direct.set_sizes)
