@@ -4,19 +4,12 @@ import json
 
 import numpy as np
 import pytest
+from _scenarios import small_scenario
 from scipy.spatial.distance import pdist, squareform
 
 from hsiopt.cli import main
 
-SMALL = {  # the small scenario of test_gui_headless.py
-    "format_version": 1, "agents": 12,
-    "current": {"vertices": [[0, 0], [4, 0], [2, 3]], "scale": 1.0, "theta_deg": 0.0,
-                "centroid": [0.0, 0.0]},
-    "desired": {"vertices": [[0, 0], [4, 0], [4, 3], [0, 3]], "scale": 2.0, "theta_deg": 30.0,
-                "centroid": [6.0, 2.0]},
-    "horizon": 3, "radii": [1.6, 3.0, 30.0], "kappa": [1e6, 0.05, 2e4],
-    "steps_per_goal": 40, "record_every": 10,
-}
+SMALL = small_scenario()
 
 
 def session():

@@ -11,6 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from _scenarios import swarm_scenario
 
 from hsiopt.cli import main
 from hsiopt.graphs.disk import disk_graph
@@ -25,16 +26,7 @@ from hsiopt.swarm.transport import payload as wire
 from hsiopt.swarm.transport.inproc import InProcessBus
 from hsiopt.swarm.worker import format_agent_ids, parse_agent_ids
 
-SMALL = {
-    "format_version": 1, "agents": 12,
-    "current": {"vertices": [[0, 0], [4, 0], [2, 3]], "scale": 1.0, "theta_deg": 0.0,
-                "centroid": [0.0, 0.0]},
-    "desired": {"vertices": [[0, 0], [4, 0], [4, 4], [0, 4]], "scale": 2.0, "theta_deg": 40.0,
-                "centroid": [6.0, 3.0]},
-    "horizon": 3, "hid": {"Q": 1.0, "R": 100.0, "Qf": 1500.0}, "radii": [1.5, 3.0, 30.0],
-    "kappa": [1e6, 0.05, 2e4], "alpha": 0.15, "kp": 0.03, "steps_per_goal": 30,
-    "seed": 2, "initial_spread": 0.2, "record_every": 1,
-}
+SMALL = swarm_scenario()
 
 
 @pytest.fixture(scope="module")

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from _scenarios import swarm_scenario
 from scipy.spatial.distance import pdist
 
 from hsiopt.interpreter import execute_plan
@@ -10,16 +11,7 @@ from hsiopt.swarm.agent import AgentConfig
 from hsiopt.swarm.launch import execution_result, launch, plan_scenario
 from hsiopt.swarm.safety import AgentSafetyFilter, SafetyConfig
 
-SMALL = {
-    "format_version": 1, "agents": 12,
-    "current": {"vertices": [[0, 0], [4, 0], [2, 3]], "scale": 1.0, "theta_deg": 0.0,
-                "centroid": [0.0, 0.0]},
-    "desired": {"vertices": [[0, 0], [4, 0], [4, 4], [0, 4]], "scale": 2.0, "theta_deg": 40.0,
-                "centroid": [6.0, 3.0]},
-    "horizon": 3, "hid": {"Q": 1.0, "R": 100.0, "Qf": 1500.0}, "radii": [1.5, 3.0, 30.0],
-    "kappa": [1e6, 0.05, 2e4], "alpha": 0.15, "kp": 0.03, "steps_per_goal": 30,
-    "seed": 2, "initial_spread": 0.2, "record_every": 1, "assignment": "distance",
-}
+SMALL = swarm_scenario(assignment="distance")
 # slots assigned by distance: without the filter this run comes closer than d_safe.
 # sensing 0.9 implies the speed limit (0.9 - 0.3) / 2 = 0.3, so every pair within sensing at
 # p(t+1) was within nu >= 1.5 at p(t): the range graph hears every neighbour the filter needs
