@@ -23,6 +23,14 @@ Data sets (every number is on frames the decoder was not trained on):
   way as ``real_10000``. **Confirmatory**: it was added after every design choice of the decoder
   and its defaults had been made (on the sets above) and was used for none of them -- it is the
   only set here on which nothing was tuned, even indirectly.
+- ``real_19999`` and ``real_6666_left``: two more confirmatory participants of the same dataset
+  (fifth pass; 6666 wears the band on the left arm), chosen from the file listing by a fixed
+  rule before any of their data was read, pulled and evaluated exactly as ``real_10101``, with
+  the decoder unchanged.
+
+Besides each set, ``pooled.csv`` pools every fold of the real sets (and of the confirmatory
+ones) with equal weight, with the standard error of the mean default - LDA difference over
+folds (our summary across people; ``difference.png``).
 
 Decoders: ``default`` = ``GestureHMM()`` (everything chosen on held-out repetitions of the
 calibration, the feature scale too: log-variance over the whole 0.5 s window or its last
@@ -41,7 +49,8 @@ candidate feature set fixed on the same folds, beside what the held-out choice g
 
 Outputs in ``out_dir``: ``folds.csv`` (every fold, with the feature set the default chose),
 ``table.csv`` (means, worst folds, held-out frames and one binomial standard error per set),
-``scales.csv``, ``summary.json``, ``accuracy.png``, ``scales.png``.
+``scales.csv``, ``pooled.csv``, ``summary.json``, ``accuracy.png``, ``scales.png``,
+``difference.png``.
 """
 
 from __future__ import annotations
@@ -62,8 +71,20 @@ REAL_MAP = "7=fist,3=spread,2=wave_up,1=wave_down,0=rest"
 REAL_ROOT = Path(__file__).resolve().parent.parent / "tests" / "fixtures" / "real"
 REAL_DIR = REAL_ROOT / "myo_readings_60186-1"
 REAL_NPZ = REAL_ROOT / "myo_readings_10000-1.npz"
-#: the confirmatory participant: added after the design, used for no decision
-REAL_NPZ_CONFIRMATORY = REAL_ROOT / "myo_readings_10101-1.npz"
+#: the confirmatory participants: each added after the design and used for no decision (set
+#: name -> NPZ fixture); 10101 in the fourth pass, 19999 and 6666 (left hand) in the fifth
+CONFIRMATORY_NPZ = {"real_10101": REAL_ROOT / "myo_readings_10101-1.npz",
+                    "real_19999": REAL_ROOT / "myo_readings_19999-1.npz",
+                    "real_6666_left": REAL_ROOT / "myo_readings_6666-1.npz"}
+REAL_NPZ_CONFIRMATORY = CONFIRMATORY_NPZ["real_10101"]
+#: figure labels of the sets (bar chart ticks, scale-panel titles)
+TICKS = {"synthetic": "synthetic\n1-min calibration",
+         "synthetic_short_repeated": "synthetic stress\n(set-2-like) 15 s cal.,\nrepeated samples",
+         "real_60186": "real Myo excerpt\n(participant 60186)",
+         "real_10000": "real Myo\n(participant 10000)",
+         "real_10101": "real Myo\n(participant 10101,\nconfirmatory)",
+         "real_19999": "real Myo\n(participant 19999,\nconfirmatory)",
+         "real_6666_left": "real Myo, left arm\n(participant 6666,\nconfirmatory)"}
 
 
 def _synthetic_data(seed: int, live_seconds: float, short_repeated: bool):
@@ -193,7 +214,8 @@ def _real_npz_data(path):
 
 REAL_SETS = {"real_60186": _real_60186_data,
              "real_10000": lambda: _real_npz_data(REAL_NPZ),
-             "real_10101": lambda: _real_npz_data(REAL_NPZ_CONFIRMATORY)}
+             **{name: (lambda path=path: _real_npz_data(path))
+                for name, path in CONFIRMATORY_NPZ.items()}}
 
 
 def load_real_npz(path: str | Path = REAL_NPZ) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -295,6 +317,10 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
         entry["default_minus_per_window"] = entry["default"] - entry["per_window"]
         table.append(entry)
 
+    for entry in table:
+        entry.update(_paired_difference(folds[entry["set"]]))
+    pooled = [pooled_sets("real_all", list(REAL_SETS), folds),
+              pooled_sets("real_confirmatory", list(CONFIRMATORY_NPZ), folds)]
     scale_rows = _scale_comparison(seed, n_seeds, live_seconds, scheduler, real, table,
                                    folds)
 
@@ -310,12 +336,46 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
     write_text_atomic(out / "folds.csv", csv_text(fold_rows))
     write_text_atomic(out / "table.csv", csv_text(table))
     write_text_atomic(out / "scales.csv", csv_text(scale_rows))
+    write_text_atomic(out / "pooled.csv", csv_text(pooled))
     summary = {"quick": quick, "seed": seed, "seeds": n_seeds, "live_seconds": live_seconds,
-               "table": table, "folds": fold_rows, "scales": scale_rows}
+               "table": table, "pooled": pooled, "folds": fold_rows, "scales": scale_rows}
     write_json_atomic(out / "summary.json", summary)
     _figure(folds, table, out, quick, save_figure_atomic)
+    _difference_figure(folds, table, pooled, out, quick, save_figure_atomic)
     _scale_figure(scale_rows, table, out, quick, save_figure_atomic)
     return summary
+
+
+def _paired_difference(rows: list[dict]) -> dict:
+    """Default minus LDA fold by fold (the same held-out frames): the folds' mean, one standard
+    error of that mean (``std(ddof=1) / sqrt(folds)``; None for one fold) and how many folds
+    the default is above, level with and below LDA."""
+    diff = np.array([r["default"] - r["lda"] for r in rows], dtype=float)
+    se = float(np.std(diff, ddof=1) / np.sqrt(diff.size)) if diff.size > 1 else None
+    return {"default_minus_lda_se": se,
+            "folds_above_lda": int(np.sum(diff > 1e-12)),
+            "folds_level_with_lda": int(np.sum(np.abs(diff) <= 1e-12)),
+            "folds_below_lda": int(np.sum(diff < -1e-12))}
+
+
+def pooled_sets(name: str, sets: list[str], folds: dict[str, list[dict]]) -> dict:
+    """Every fold of ``sets`` together, each fold weighted equally (a fold is one held-out
+    repetition or stretch of one person): the decoders' mean accuracy, the default's worst
+    fold, the mean default - LDA difference with its standard error over folds. This is the
+    unit of issue 8's own table, which averages a public data set's folds over its people (all
+    the real sets here are people of one public set, myo-readings-dataset)."""
+    rows = [r for s in sets for r in folds[s]]
+    entry = {"pooled": name, "sets": " ".join(sets), "folds": len(rows),
+             "frames": int(sum(r["frames"] for r in rows))}
+    for d in DECODERS:
+        values = [r[d] for r in rows if r[d] is not None]
+        entry[d] = float(np.mean(values)) if values else None
+    entry["default_worst"] = float(min(r["default"] for r in rows))
+    entry["default_minus_lda"] = float(np.mean([r["default"] - r["lda"] for r in rows]))
+    entry["default_minus_per_window"] = float(np.mean([r["default"] - r["per_window"]
+                                                       for r in rows]))
+    entry.update(_paired_difference(rows))
+    return entry
 
 
 def _scale_comparison(seed, n_seeds, live_seconds, scheduler, real, table,
@@ -363,13 +423,7 @@ def _figure(folds, table, out, quick, save):
               "per_window": "per-window (ours, no smoothing)", "paper": "paper's decoder"}
     colours = {"default": "tab:blue", "lda": "tab:orange", "per_window": "tab:green",
                "paper": "tab:red"}
-    ticks = {"synthetic": "synthetic\n1-min calibration",
-             "synthetic_short_repeated": "synthetic stress (set-2-like)\n15 s calibration, "
-                                         "repeated samples",
-             "real_60186": "real Myo excerpt\n(participant 60186)",
-             "real_10000": "real Myo, 2 repetitions\n(participant 10000)",
-             "real_10101": "real Myo, 2 repetitions\n(participant 10101,\nconfirmatory)"}
-    fig, (ax, nx, bx) = plt.subplots(3, 1, figsize=(11, 9.8), sharex=True,
+    fig, (ax, nx, bx) = plt.subplots(3, 1, figsize=(13, 9.8), sharex=True,
                                      gridspec_kw={"height_ratios": [3, 2, 2]})
     names = list(folds)
     width = 0.2
@@ -390,11 +444,9 @@ def _figure(folds, table, out, quick, save):
         entry = next(t for t in table if t["set"] == n)
         ax.text(xi, 1.005, f"default - LDA {entry['default_minus_lda']:+.3f}", ha="center",
                 va="bottom", fontsize=7)
-    if "real_10101" in names:  # the confirmatory set, apart from the sets the design looked at
-        for axis in (ax, nx, bx):
-            axis.axvline(names.index("real_10101") - 0.5, color="k", lw=0.8, ls="--")
+    _confirmatory_line(names, (ax, nx, bx))
     bx.set_xticks(np.arange(len(names)))
-    bx.set_xticklabels([ticks.get(n, n) for n in names], fontsize=8)
+    bx.set_xticklabels([TICKS.get(n, n) for n in names], fontsize=8)
     ax.set_ylabel("held-out frame accuracy")
     ax.set_ylim(0.0, 1.07)
     ax.axhline(0.75, color="grey", lw=0.8, ls=":")
@@ -411,10 +463,63 @@ def _figure(folds, table, out, quick, save):
              "calibration), per-window and the stress cases: our choices. LDA: log-variance, "
              "0.5 s/0.1 s, the same frames and labels.\nDotted line: 0.75. Spurious onset: a "
              "decoded gesture onset that is not the first detection of a true gesture (a "
-             "command nobody gave).\nRight of the dashed line: participant 10101, added after "
-             "every design choice of the decoder and used for none (confirmatory).", fontsize=7)
+             "command nobody gave).\nRight of the dashed line: the confirmatory participants, each "
+             "added after every design choice of the decoder and used for none.", fontsize=7)
     fig.tight_layout(rect=(0, 0.065, 1, 1))
     save(fig, out / "accuracy.png", dpi=110)
+    plt.close(fig)
+
+
+def _confirmatory_line(names, axes):
+    """A dashed line left of the first confirmatory set (they come last)."""
+    first = [i for i, n in enumerate(names) if n in CONFIRMATORY_NPZ]
+    for axis in axes:
+        if first:
+            axis.axvline(first[0] - 0.5, color="k", lw=0.8, ls="--")
+
+
+def _difference_figure(folds, table, pooled, out, quick, save):
+    """Default minus LDA per set and pooled over people: fold dots, mean, +-1 SE over folds,
+    against the issue's target (+0.01) and zero."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [t["set"] for t in table]
+    labels = [TICKS.get(n, n) for n in names] + [
+        "all real participants\n(pooled folds)", "confirmatory\nparticipants (pooled)"]
+    entries = table + pooled
+    fig, ax = plt.subplots(figsize=(13, 4.8))
+    for x, entry in enumerate(entries):
+        rows = (folds[entry["set"]] if "set" in entry else
+                [r for s in entry["sets"].split() for r in folds[s]])
+        diff = [r["default"] - r["lda"] for r in rows]
+        ax.plot([x - 0.15] * len(diff), diff, "k.", ms=4, alpha=0.7)
+        se = entry["default_minus_lda_se"] or 0.0
+        colour = "tab:purple" if "pooled" in entry else "tab:blue"
+        ax.errorbar(x, entry["default_minus_lda"], yerr=se, fmt="s", color=colour, ms=7,
+                    capsize=4)
+        ax.text(x + 0.12, entry["default_minus_lda"], f"{entry['default_minus_lda']:+.3f}",
+                fontsize=7, va="center")
+    ax.axhline(0.0, color="grey", lw=0.8)
+    ax.axhline(0.01, color="tab:orange", lw=1, ls="--", label="target: LDA + 0.01 (issue 8)")
+    _confirmatory_line(names, (ax,))
+    ax.axvline(len(names) - 0.5, color="grey", lw=0.8)
+    ax.set_xticks(np.arange(len(entries)))
+    ax.set_xticklabels(labels, fontsize=8)
+    ax.set_ylabel("default - LDA, held-out\nframe accuracy (same frames)")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title("Does the default decoder (ours) beat the LDA baseline? Squares: mean over "
+                 "folds, bars: +-1 standard error over folds; dots (left): folds"
+                 + (" [quick]" if quick else ""), fontsize=10)
+    fig.text(0.01, 0.01, "Right of the dashed line: confirmatory participants (added after the "
+             "design, used for no decision). Pooled: every fold of those people weighted "
+             "equally, as issue 8's own table pools a public data set's folds over people (all "
+             "five are one public set).\nTwo folds per person make each person's bar crude; "
+             "the pooled bars' standard errors treat folds as independent.", fontsize=7)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    save(fig, out / "difference.png", dpi=110)
     plt.close(fig)
 
 
@@ -429,9 +534,16 @@ def _scale_figure(rows, table, out, quick, save):
               "synthetic_short_repeated": "synthetic stress (set-2-like)",
               "real_60186": "real Myo excerpt (60186)",
               "real_10000": "real Myo, 2 repetitions (10000)",
-              "real_10101": "real Myo (10101, confirmatory)"}
-    fig, axes = plt.subplots(1, len(names), figsize=(3.1 * len(names), 4.4))
-    for axis, name in zip(np.atleast_1d(axes), names):
+              "real_10101": "real Myo (10101, confirmatory)",
+              "real_19999": "real Myo (19999, confirmatory)",
+              "real_6666_left": "real, left arm (6666, conf.)"}
+    ncols = min(len(names), 4)
+    nrows = -(-len(names) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.3 * ncols, 4.0 * nrows), squeeze=False)
+    axes = axes.ravel()
+    for axis in axes[len(names):]:
+        axis.set_visible(False)
+    for axis, name in zip(axes, names):
         mine = [r for r in rows if r["set"] == name]
         lda = next(t["lda"] for t in table if t["set"] == name)
         x = np.arange(len(mine))
@@ -452,8 +564,9 @@ def _scale_figure(rows, table, out, quick, save):
         # each panel's axis starts a little below its lowest fold or LDA, on a 0.02 grid
         low = min([lda] + [float(v) for r in mine for v in r["fold_accuracies"].split()])
         axis.set_ylim(np.floor((low - 0.01) * 50) / 50, 1.0)
-    np.atleast_1d(axes)[0].set_ylabel("held-out frame accuracy\n(axes do not start at 0)")
-    np.atleast_1d(axes)[0].legend(loc="lower left", fontsize=7)
+    for axis in axes[::ncols]:
+        axis.set_ylabel("held-out frame accuracy\n(axes do not start at 0)")
+    axes[0].legend(loc="lower left", fontsize=7)
     fig.suptitle("Feature time scale of the default decoder (ours): log-variance over the whole "
                  "0.5 s window or its last 0.4/0.3/0.2 s, same frames and labels"
                  + (" [quick]" if quick else ""), fontsize=10)

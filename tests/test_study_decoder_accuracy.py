@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from hsiopt.myo.gesture_selection import FEATURE_CANDIDATES
-from studies.decoder_accuracy import DECODERS, SPURIOUS, _synthetic_fold, main
+from studies.decoder_accuracy import (
+    CONFIRMATORY_NPZ,
+    DECODERS,
+    REAL_SETS,
+    SPURIOUS,
+    _synthetic_fold,
+    main,
+)
 
 
 def test_decoder_accuracy_study_quick(tmp_path):
@@ -17,7 +24,8 @@ def test_decoder_accuracy_study_quick(tmp_path):
     with (tmp_path / "folds.csv").open() as handle:
         folds = list(csv.DictReader(handle))
     sets = {row["set"] for row in folds}
-    assert sets == {"synthetic", "synthetic_short_repeated", "real_60186", "real_10000", "real_10101"}
+    assert sets == {"synthetic", "synthetic_short_repeated", "real_60186", "real_10000",
+                    "real_10101", "real_19999", "real_6666_left"}
     for entry in summary["table"]:
         rows = [r for r in folds if r["set"] == entry["set"]]
         assert entry["folds"] == len(rows)
@@ -34,6 +42,30 @@ def test_decoder_accuracy_study_quick(tmp_path):
                 assert all(v >= 0 for v in values)
                 assert entry[SPURIOUS[d]] == np.mean(values)
     assert json.loads((tmp_path / "summary.json").read_text())["quick"] is True
+    # per set and pooled over people: default - LDA recomputed fold by fold from folds.csv
+    # (mean, standard error over folds with ddof=1, folds above / level / below)
+    assert (tmp_path / "difference.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    pooled = {p["pooled"]: p for p in summary["pooled"]}
+    assert pooled["real_all"]["sets"].split() == list(REAL_SETS)
+    assert pooled["real_confirmatory"]["sets"].split() == list(CONFIRMATORY_NPZ)
+    groups = [(e, [e["set"]]) for e in summary["table"]] + [
+        (p, p["sets"].split()) for p in summary["pooled"]]
+    for entry, members in groups:
+        rows = [r for r in folds if r["set"] in members]
+        diff = np.array([float(r["default"]) - float(r["lda"]) for r in rows])
+        assert entry["default_minus_lda"] == pytest.approx(diff.mean(), abs=1e-12)
+        if diff.size > 1:
+            assert entry["default_minus_lda_se"] == pytest.approx(
+                np.sqrt(np.sum((diff - diff.mean()) ** 2) / (diff.size - 1) / diff.size),
+                abs=1e-12)
+        assert (entry["folds_above_lda"] + entry["folds_level_with_lda"]
+                + entry["folds_below_lda"]) == len(rows)
+        assert entry["folds_above_lda"] == int(np.sum(diff > 1e-12))
+        if "pooled" in entry:
+            assert entry["folds"] == len(rows)
+            assert entry["default"] == pytest.approx(
+                np.mean([float(r["default"]) for r in rows]), abs=1e-12)
+            assert entry["default_worst"] == min(float(r["default"]) for r in rows)
     # the scale comparison: every candidate feature set and "auto" on every set; its "auto" row
     # is the default decoder's own folds, and each mean is its folds' mean
     assert (tmp_path / "scales.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -62,26 +94,32 @@ def test_decoder_accuracy_study_quick(tmp_path):
     assert all(fold[SPURIOUS[d]] == again[SPURIOUS[d]] for d in DECODERS)
 
 
-def test_confirmatory_fixture_layout():
-    """The third participant's NPZ (added after the design; see tests/fixtures/real/README.md):
-    v1 layout, int8 rows in the original order, each file rest / gesture / rest / gesture / rest
-    with two gesture blocks of ~5 s at 200 Hz, and the loader maps its labels by REAL_MAP."""
+@pytest.mark.parametrize("name", list(CONFIRMATORY_NPZ))
+def test_confirmatory_fixture_layout(name):
+    """Each confirmatory participant's NPZ (added after the design; see
+    tests/fixtures/real/README.md): v1 layout, int8 rows in the original order, each file with
+    two complete gesture blocks of 3-5.5 s at 200 Hz between rest, and the loader maps its
+    labels by REAL_MAP."""
     from hsiopt.myo.gestures import GESTURES
-    from studies.decoder_accuracy import REAL_NPZ_CONFIRMATORY, load_real_npz
+    from studies.decoder_accuracy import load_real_npz
 
+    path = CONFIRMATORY_NPZ[name]
     codes = {7: "fist", 3: "spread", 2: "wave_up", 1: "wave_down"}
-    with np.load(REAL_NPZ_CONFIRMATORY) as data:
+    with np.load(path, allow_pickle=False) as data:
         assert str(data["format"]) == "hsiopt-labelled-emg" and int(data["format_version"]) == 1
-        assert "10101-1" in str(data["source"])
+        assert path.stem.removeprefix("myo_readings_") in str(data["source"])
         for code in codes:
             emg, label = data[f"emg_{code}"], data[f"label_{code}"]
             assert emg.dtype == np.int8 and emg.shape == (len(label), 8)
             assert set(np.unique(label)) == {0, code}
             changes = np.flatnonzero(np.diff(label)) + 1
-            assert len(changes) == 4 and label[0] == 0
-            blocks = np.diff(changes)[::2]          # the two gesture blocks, in samples
-            assert np.all(np.abs(blocks - 1000) < 50)
-    emg, labels = load_real_npz(REAL_NPZ_CONFIRMATORY)
+            bounds = np.concatenate([[0], changes, [len(label)]])
+            blocks = [b - a for a, b in zip(bounds[:-1], bounds[1:])
+                      if label[a] == code and a > 0 and b < len(label)]
+            long = [b for b in blocks if b >= 600]    # repetitions of 3-5.5 s (6666's
+            assert len(long) == 2                     # radial deviation also has a 0.4 s
+            assert all(b <= 1100 for b in long)       # false start, kept as recorded)
+    emg, labels = load_real_npz(path)
     for code, e, lab in zip(codes, emg, labels):
         assert e.shape == (len(lab), 8)
         assert set(np.unique(lab)) == {GESTURES.index(codes[code]), GESTURES.index("rest")}
