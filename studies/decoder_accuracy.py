@@ -27,6 +27,9 @@ Data sets (every number is on frames the decoder was not trained on):
   (fifth pass; 6666 wears the band on the left arm), chosen from the file listing by a fixed
   rule before any of their data was read, pulled and evaluated exactly as ``real_10101``, with
   the decoder unchanged.
+- ``real_10101_s2`` and ``real_19999_s2``: the second session (the band put on again) of two
+  confirmatory participants, pulled and evaluated the same way (a new recording of a person
+  already in the study: new folds, not a new person).
 
 Besides each set, ``pooled.csv`` pools every fold of the real sets (and of the confirmatory
 ones) with equal weight, with the standard error of the mean default - LDA difference over
@@ -72,10 +75,13 @@ REAL_ROOT = Path(__file__).resolve().parent.parent / "tests" / "fixtures" / "rea
 REAL_DIR = REAL_ROOT / "myo_readings_60186-1"
 REAL_NPZ = REAL_ROOT / "myo_readings_10000-1.npz"
 #: the confirmatory participants: each added after the design and used for no decision (set
-#: name -> NPZ fixture); 10101 in the fourth pass, 19999 and 6666 (left hand) in the fifth
+#: name -> NPZ fixture); 10101 in the fourth pass, 19999 and 6666 (left hand) in the fifth, and
+#: the second sessions of 10101 and 19999 (the band put on again) at the end of the fifth
 CONFIRMATORY_NPZ = {"real_10101": REAL_ROOT / "myo_readings_10101-1.npz",
                     "real_19999": REAL_ROOT / "myo_readings_19999-1.npz",
-                    "real_6666_left": REAL_ROOT / "myo_readings_6666-1.npz"}
+                    "real_6666_left": REAL_ROOT / "myo_readings_6666-1.npz",
+                    "real_10101_s2": REAL_ROOT / "myo_readings_10101-2.npz",
+                    "real_19999_s2": REAL_ROOT / "myo_readings_19999-2.npz"}
 REAL_NPZ_CONFIRMATORY = CONFIRMATORY_NPZ["real_10101"]
 #: figure labels of the sets (bar chart ticks, scale-panel titles)
 TICKS = {"synthetic": "synthetic\n1-min calibration",
@@ -84,7 +90,9 @@ TICKS = {"synthetic": "synthetic\n1-min calibration",
          "real_10000": "real Myo\n(participant 10000)",
          "real_10101": "real Myo\n(participant 10101,\nconfirmatory)",
          "real_19999": "real Myo\n(participant 19999,\nconfirmatory)",
-         "real_6666_left": "real Myo, left arm\n(participant 6666,\nconfirmatory)"}
+         "real_6666_left": "real Myo, left arm\n(participant 6666,\nconfirmatory)",
+         "real_10101_s2": "real Myo\n(10101, session 2,\nconfirmatory)",
+         "real_19999_s2": "real Myo\n(19999, session 2,\nconfirmatory)"}
 
 
 def _synthetic_data(seed: int, live_seconds: float, short_repeated: bool):
@@ -423,7 +431,7 @@ def _figure(folds, table, out, quick, save):
               "per_window": "per-window (ours, no smoothing)", "paper": "paper's decoder"}
     colours = {"default": "tab:blue", "lda": "tab:orange", "per_window": "tab:green",
                "paper": "tab:red"}
-    fig, (ax, nx, bx) = plt.subplots(3, 1, figsize=(13, 9.8), sharex=True,
+    fig, (ax, nx, bx) = plt.subplots(3, 1, figsize=(max(13.0, 1.75 * len(folds)), 9.8), sharex=True,
                                      gridspec_kw={"height_ratios": [3, 2, 2]})
     names = list(folds)
     width = 0.2
@@ -490,7 +498,7 @@ def _difference_figure(folds, table, pooled, out, quick, save):
     labels = [TICKS.get(n, n) for n in names] + [
         "all real participants\n(pooled folds)", "confirmatory\nparticipants (pooled)"]
     entries = table + pooled
-    fig, ax = plt.subplots(figsize=(13, 4.8))
+    fig, ax = plt.subplots(figsize=(max(13.0, 1.45 * len(entries)), 4.8))
     for x, entry in enumerate(entries):
         rows = (folds[entry["set"]] if "set" in entry else
                 [r for s in entry["sets"].split() for r in folds[s]])
@@ -516,8 +524,9 @@ def _difference_figure(folds, table, pooled, out, quick, save):
     fig.text(0.01, 0.01, "Right of the dashed line: confirmatory participants (added after the "
              "design, used for no decision). Pooled: every fold of those people weighted "
              "equally, as issue 8's own table pools a public data set's folds over people (all "
-             "five are one public set).\nTwo folds per person make each person's bar crude; "
-             "the pooled bars' standard errors treat folds as independent.", fontsize=7)
+             "are people of one public set;\nsession 2 = the same person, band put on again). "
+             "Two folds per recording make each bar crude; the pooled bars' standard errors "
+             "treat folds as independent.", fontsize=7)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
     save(fig, out / "difference.png", dpi=110)
     plt.close(fig)
@@ -536,8 +545,10 @@ def _scale_figure(rows, table, out, quick, save):
               "real_10000": "real Myo, 2 repetitions (10000)",
               "real_10101": "real Myo (10101, confirmatory)",
               "real_19999": "real Myo (19999, confirmatory)",
-              "real_6666_left": "real, left arm (6666, conf.)"}
-    ncols = min(len(names), 4)
+              "real_6666_left": "real, left arm (6666, conf.)",
+              "real_10101_s2": "real (10101 session 2, conf.)",
+              "real_19999_s2": "real (19999 session 2, conf.)"}
+    ncols = min(len(names), 4 if len(names) <= 8 else 5)
     nrows = -(-len(names) // ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(3.3 * ncols, 4.0 * nrows), squeeze=False)
     axes = axes.ravel()

@@ -25,7 +25,8 @@ def test_decoder_accuracy_study_quick(tmp_path):
         folds = list(csv.DictReader(handle))
     sets = {row["set"] for row in folds}
     assert sets == {"synthetic", "synthetic_short_repeated", "real_60186", "real_10000",
-                    "real_10101", "real_19999", "real_6666_left"}
+                    "real_10101", "real_19999", "real_6666_left", "real_10101_s2",
+                    "real_19999_s2"}
     for entry in summary["table"]:
         rows = [r for r in folds if r["set"] == entry["set"]]
         assert entry["folds"] == len(rows)
