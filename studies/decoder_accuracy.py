@@ -358,12 +358,11 @@ def _paired_difference(rows: list[dict]) -> dict:
     """Default minus LDA fold by fold (the same held-out frames): the folds' mean, one standard
     error of that mean (``std(ddof=1) / sqrt(folds)``; None for one fold) and how many folds
     the default is above, level with and below LDA."""
-    diff = np.array([r["default"] - r["lda"] for r in rows], dtype=float)
-    se = float(np.std(diff, ddof=1) / np.sqrt(diff.size)) if diff.size > 1 else None
-    return {"default_minus_lda_se": se,
-            "folds_above_lda": int(np.sum(diff > 1e-12)),
-            "folds_level_with_lda": int(np.sum(np.abs(diff) <= 1e-12)),
-            "folds_below_lda": int(np.sum(diff < -1e-12))}
+    from hsiopt.myo.gesture_evaluation import paired_difference
+
+    d = paired_difference([r["default"] for r in rows], [r["lda"] for r in rows])
+    return {"default_minus_lda_se": d["se"], "folds_above_lda": d["above"],
+            "folds_level_with_lda": d["level"], "folds_below_lda": d["below"]}
 
 
 def pooled_sets(name: str, sets: list[str], folds: dict[str, list[dict]]) -> dict:

@@ -198,6 +198,46 @@ def test_evaluate_json_contract(real_csv, capsys):
     assert np.asarray(payload["confusion"]).sum() == sum(r["n_frames"] for r in payload["folds"])
 
 
+def test_evaluate_text_reports_the_difference_to_lda_fold_by_fold(real_csv, capsys):
+    """The text output's "decoder - LDA" line is the folds' mean difference, its standard error
+    over folds (statistics.stdev / sqrt(n)) and the fold counts, recomputed from --json."""
+    import re
+    import statistics
+
+    args = ("gestures", "evaluate", str(real_csv), "--label-map", REAL_MAP)
+    status, text, _ = run(capsys, *args)
+    assert status == 0
+    _, out, _ = run(capsys, *args, "--json")
+    folds = json.loads(out)["folds"]
+    diff = [r["accuracy"] - r["lda_accuracy"] for r in folds]
+    line = next(x for x in text.splitlines() if x.startswith("decoder - LDA:"))
+    got = re.match(r"decoder - LDA: ([-+]\d\.\d{3}) \(mean of (\d+) folds, standard error "
+                   r"(\d\.\d{3}) over folds; above in (\d+), level in (\d+), below in (\d+)\)",
+                   line)
+    assert got, line
+    assert float(got[1]) == pytest.approx(statistics.fmean(diff), abs=6e-4)
+    assert int(got[2]) == len(folds)
+    assert float(got[3]) == pytest.approx(statistics.stdev(diff) / len(diff) ** 0.5, abs=6e-4)
+    assert [int(got[i]) for i in (4, 5, 6)] == [sum(d > 1e-12 for d in diff),
+                                                sum(abs(d) <= 1e-12 for d in diff),
+                                                sum(d < -1e-12 for d in diff)]
+
+
+def test_paired_difference_on_worked_cases():
+    from hsiopt.errors import InputError
+    from hsiopt.myo.gesture_evaluation import paired_difference
+
+    d = paired_difference([0.9, 0.8, 0.7], [0.85, 0.8, 0.75])
+    # differences +0.05, 0, -0.05: mean 0, stdev 0.05, standard error 0.05 / sqrt(3)
+    assert d["mean"] == pytest.approx(0.0, abs=1e-15)
+    assert d["se"] == pytest.approx(0.05 / 3 ** 0.5, rel=1e-12)
+    assert (d["above"], d["level"], d["below"]) == (1, 1, 1)
+    one = paired_difference([0.9], [0.8])
+    assert one["mean"] == pytest.approx(0.1) and one["se"] is None
+    with pytest.raises(InputError):
+        paired_difference([], [])
+
+
 def test_evaluate_one_file_per_gesture_takes_one_map_and_folds_by_repetition(capsys):
     """A dataset of one file per gesture (as myo-readings-dataset ships): the map is checked
     against all files together, and auto folds cannot leave a file out, so they are repetitions."""

@@ -439,7 +439,11 @@ def run_evaluate(args: argparse.Namespace) -> int:
     import sys
     import warnings
 
-    from hsiopt.myo.gesture_evaluation import cross_validate, protocol_sample_labels
+    from hsiopt.myo.gesture_evaluation import (
+        cross_validate,
+        paired_difference,
+        protocol_sample_labels,
+    )
     from hsiopt.myo.gestures import parse_gesture_order, parse_label_map
     from hsiopt.myo.samples import GESTURES
 
@@ -490,6 +494,13 @@ def run_evaluate(args: argparse.Namespace) -> int:
     m = result["mean"]
     lines.append(f"mean          {fmt(m['accuracy'])}     {fmt(m['balanced_accuracy'])}     "
                  f"{fmt(m['lda_accuracy'])}  {fmt(m['per_window_accuracy'])}")
+    with_lda = [r for r in result["folds"] if r["lda_accuracy"] is not None]
+    if with_lda:
+        d = paired_difference([r["accuracy"] for r in with_lda],
+                              [r["lda_accuracy"] for r in with_lda])
+        se = "" if d["se"] is None else f", standard error {d['se']:.3f} over folds"
+        lines.append(f"decoder - LDA: {d['mean']:+.3f} (mean of {len(with_lda)} folds{se}; "
+                     f"above in {d['above']}, level in {d['level']}, below in {d['below']})")
     lines.append("confusion (rows: true " + ", ".join(result["gestures"]) + "):")
     lines += ["  " + " ".join(f"{c:6d}" for c in row) for row in result["confusion"]]
     return emit(args, payload, "\n".join(lines))

@@ -91,6 +91,32 @@ def sample_folds(labels: Sequence[np.ndarray], scheme: str = "auto",
 NEAR_CHANGE_S = 0.5
 
 
+def paired_difference(a: Sequence[float], b: Sequence[float], tol: float = 1e-12) -> dict:
+    """Fold-by-fold difference ``a - b`` of two decoders scored on the same folds.
+
+    Parameters
+    ----------
+    a, b : sequence of float, shape (n_folds,)
+        Held-out accuracies of two decoders, fold by fold.
+    tol : float
+        Differences within ``tol`` count as level.
+
+    Returns
+    -------
+    dict
+        ``{"mean", "se", "above", "level", "below"}``: the mean difference, one standard error
+        of that mean (``std(ddof=1) / sqrt(n_folds)``; None for one fold; it treats folds as
+        independent) and how many folds ``a`` is above, level with and below ``b``.
+    """
+    diff = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    if diff.size == 0:
+        raise InputError("no folds to compare")
+    se = float(np.std(diff, ddof=1) / np.sqrt(diff.size)) if diff.size > 1 else None
+    return {"mean": float(diff.mean()), "se": se,
+            "above": int(np.sum(diff > tol)), "level": int(np.sum(np.abs(diff) <= tol)),
+            "below": int(np.sum(diff < -tol))}
+
+
 def near_change(truth: np.ndarray, radius: int) -> np.ndarray:
     """Frames within ``radius`` frames of a change of ``truth`` (one contiguous stretch), shape
     (k,) bool: frame ``i`` is near a change if ``truth[j] != truth[j + 1]`` for some ``j`` with
