@@ -33,7 +33,8 @@ Data sets (every number is on frames the decoder was not trained on):
 
 Besides each set, ``pooled.csv`` pools every fold of the real sets (and of the confirmatory
 ones) with equal weight, with the standard error of the mean default - LDA difference over
-folds (our summary across people; ``difference.png``).
+folds (the unit of issue 8's own table, a public set's folds over its people; per set and
+pooled in ``difference.png``).
 
 Decoders: ``default`` = ``GestureHMM()`` (everything chosen on held-out repetitions of the
 calibration, the feature scale too: log-variance over the whole 0.5 s window or its last
@@ -355,9 +356,9 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
 
 
 def _paired_difference(rows: list[dict]) -> dict:
-    """Default minus LDA fold by fold (the same held-out frames): the folds' mean, one standard
-    error of that mean (``std(ddof=1) / sqrt(folds)``; None for one fold) and how many folds
-    the default is above, level with and below LDA."""
+    """Default minus LDA fold by fold (:func:`hsiopt.myo.gesture_evaluation.paired_difference`:
+    standard error over folds, folds above / level / below; the mean is the caller's), as
+    table columns."""
     from hsiopt.myo.gesture_evaluation import paired_difference
 
     d = paired_difference([r["default"] for r in rows], [r["lda"] for r in rows])
