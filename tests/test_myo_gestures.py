@@ -189,11 +189,23 @@ def test_emission_density_equals_hmmlearn(covariance_type, calibration):
     from hmmlearn.stats import log_multivariate_normal_density
 
     m = GestureHMM(covariance_type=covariance_type, self_transition=0.9, emission_weight=1.0,
-                   baum_welch=False).fit_calibration(calibration)
+                   baum_welch=False, rest_gate=None).fit_calibration(calibration)
     _, X = m.features(calibration[:4000])
     covars = m.covars_[0] if covariance_type == "tied" else m.covars_
     reference = log_multivariate_normal_density(X, m.means_, covars, covariance_type)
     ours = m.log_emission(X)
+    # with the rest gate: hmmlearn's density, gestures at -inf on the quiet frames only
+    gated = GestureHMM(covariance_type=covariance_type, self_transition=0.9,
+                       emission_weight=1.0, baum_welch=False).fit_calibration(calibration)
+    quiet = np.all(X < gated.rest_ceiling_, axis=1)
+    plain = log_multivariate_normal_density(X, gated.means_, gated.covars_[0] if
+                                            covariance_type == "tied" else gated.covars_,
+                                            covariance_type)
+    assert 0 < quiet.sum() < quiet.size
+    np.testing.assert_allclose(gated.log_emission(X)[~quiet], plain[~quiet], rtol=1e-12)
+    assert np.isneginf(gated.log_emission(X)[quiet][:, :4]).all()
+    np.testing.assert_allclose(gated.log_emission(X)[quiet][:, 4], plain[quiet][:, 4],
+                               rtol=1e-12)
     np.testing.assert_allclose(ours, reference, rtol=1e-12, atol=0)
     np.testing.assert_allclose([m.log_emission(x) for x in X[:20]], reference[:20], rtol=1e-12)
     np.testing.assert_allclose(sel.log_gaussian(X, m.means_, m.covars_), ours, rtol=1e-12)
@@ -369,7 +381,7 @@ def test_save_load_roundtrip(model, tmp_path, session):
     path = tmp_path / "model.json"
     model.save(path)
     data = json.loads(path.read_text())
-    assert data["format_version"] == 2 and data["gestures"] == list(GESTURES)
+    assert data["format_version"] == 3 and data["gestures"] == list(GESTURES)
     # features="auto" (the default) stores the chosen candidate, not "auto"
     assert model.settings.features in FEATURE_CANDIDATES
     assert data["feature_settings"] == {"features": model.settings.features, "window_s": 0.5,
@@ -439,3 +451,73 @@ def test_calibration_errors(calibration):
     with pytest.raises(InputError, match="not trained"):
         GestureHMM().log_emission(np.zeros(8))
     assert accuracy(np.array([1, 2]), np.array([1, 3])) == 0.5
+
+
+# ---------------------------------------------------------------------------------- rest gate
+def test_rest_ceiling_is_the_rest_frames_quantile_and_the_gate_holds_only_quiet_frames():
+    X = np.array([[1.0, 10.0], [2.0, 20.0], [3.0, 30.0], [4.0, 40.0], [5.0, 50.0], [9.0, 9.0]])
+    labels = np.array([4, 4, 4, 4, 4, 0])
+    # linear interpolation at 0.9 of 5 sorted values: 4 + 0.6 * (5 - 4)
+    np.testing.assert_allclose(sel.rest_ceiling(X, labels, 0.9), [4.6, 46.0])
+    assert sel.rest_ceiling(X[:2], labels[:2], 0.9) is None  # fewer than 3 rest frames
+    log_b = np.log(np.full((3, 5), 0.2))
+    frames = np.array([[4.0, 45.0],    # below on both: quiet
+                       [4.0, 47.0],    # one feature above: not quiet
+                       [4.6, 10.0]])   # at the ceiling is not below it
+    out = sel.gate_rest(log_b, frames, np.array([4.6, 46.0]))
+    assert np.all(np.isneginf(out[0, :4])) and out[0, 4] == log_b[0, 4]
+    np.testing.assert_array_equal(out[1:], log_b[1:])
+    np.testing.assert_array_equal(log_b, np.log(np.full((3, 5), 0.2)))  # input untouched
+    single = sel.gate_rest(log_b[0], frames[0], np.array([4.6, 46.0]))
+    assert single.shape == (5,) and np.isneginf(single[:4]).all()
+    assert sel.gate_rest(log_b, frames, None) is log_b
+    assert sel.gate_applies("logvar+logvar@0.2") and sel.gate_applies("mav+wl")
+    assert not sel.gate_applies("mean_std") and not sel.gate_applies("logcov")
+
+
+def test_trained_gate_is_the_calibrations_rest_quantile_and_silence_decodes_rest(calibration):
+    m = GestureHMM(rest_gate=0.9).fit_calibration(calibration)
+    t, X = m.features(calibration)
+    labels = protocol_frame_labels(t, 0.5, guard_s=0.25)  # the labels training used
+    rest = X[labels == GESTURES.index("rest")]
+    expected = np.sort(rest, axis=0)
+    # the 0.9 quantile by hand (numpy's default linear interpolation between order statistics)
+    pos = 0.9 * (rest.shape[0] - 1)
+    lo, frac = int(np.floor(pos)), pos - np.floor(pos)
+    by_hand = expected[lo] + frac * (expected[min(lo + 1, rest.shape[0] - 1)] - expected[lo])
+    np.testing.assert_allclose(m.rest_ceiling_, by_hand, rtol=1e-12)
+    assert m.training_["selection"]["chosen"]["rest_gate"] == 0.9
+    # a silent band (all-zero EMG: log-variance at its floor on every channel) is rest, frame by
+    # frame and through the forward recursion, whatever the Gaussians would say
+    silent = m.decode(np.zeros((2000, 8)))
+    assert set(silent.states.tolist()) == {GESTURES.index("rest")}
+    np.testing.assert_allclose(silent.posterior[:, GESTURES.index("rest")], 1.0)
+    # without the gate the emission is the plain Gaussian density
+    off = GestureHMM(rest_gate=None).fit_calibration(calibration)
+    assert off.rest_ceiling_ is None and off.rest_gate is None
+    np.testing.assert_allclose(off.log_emission(X[:50]),
+                               sel.log_gaussian(X[:50], off.means_, off.covars_), atol=1e-9)
+    # the paper's decoder has no gate (mean/std features cannot carry one)
+    assert GestureHMM.paper().rest_gate is None
+
+
+def test_rest_gate_in_model_files(calibration, tmp_path):
+    m = GestureHMM(rest_gate=0.9).fit_calibration(calibration)
+    path = tmp_path / "gated.json"
+    m.save(path)
+    data = json.loads(path.read_text())
+    assert data["rest_gate"] == 0.9 and len(data["rest_ceiling"]) == m.means_.shape[1]
+    loaded = load_model(path)
+    np.testing.assert_array_equal(loaded.rest_ceiling_, m.rest_ceiling_)
+    for bad, match in (({"rest_ceiling": data["rest_ceiling"][:-1]}, "rest_ceiling"),
+                       ({"rest_ceiling": None}, "both"),
+                       ({"rest_gate": None}, "both"),
+                       ({"rest_gate": "auto"}, "rest gate"),
+                       ({"rest_ceiling": ["x"] * len(data["rest_ceiling"])}, "numbers")):
+        with pytest.raises(FileFormatError, match=match):
+            GestureHMM.from_dict({**data, **bad})
+    # a version-2 file (no gate) still loads, ungated
+    old = {k: v for k, v in data.items() if k not in ("rest_gate", "rest_ceiling")}
+    assert GestureHMM.from_dict({**old, "format_version": 2}).rest_ceiling_ is None
+    with pytest.raises(InputError, match="rest_gate"):
+        GestureHMM(rest_gate=1.0)

@@ -293,3 +293,21 @@ def test_synth_refuses_to_overwrite(capsys, tmp_path):
                    str(tmp_path / "a.csv"), match="is OUT.csv")
     assert rec.read_text() == before and not (tmp_path / "a.csv").exists()
     assert main(["gestures", "synth", str(rec), "--seconds", "1", "--overwrite"]) == 0
+
+
+def test_train_rest_gate_option(files, capsys):
+    out_model = str(files["root"] / "gate.json")
+    status, out, _ = run(capsys, "gestures", "train", str(files["calib"]), "-o", out_model)
+    assert status == 0 and "rest gate at the rest frames' 0.9 quantile" in out
+    assert json.loads((files["root"] / "gate.json").read_text())["rest_gate"] == 0.9
+    status, out, _ = run(capsys, "gestures", "train", str(files["calib"]), "-o",
+                         str(files["root"] / "nogate.json"), "--rest-gate", "off", "--json")
+    payload = json.loads(out)
+    assert status == 0 and payload["selection"]["chosen"]["rest_gate"] is None
+    saved = json.loads((files["root"] / "nogate.json").read_text())
+    assert saved["rest_gate"] is None and saved["rest_ceiling"] is None
+    one_line_error(capsys, "gestures", "train", str(files["calib"]), "-o",
+                   str(files["root"] / "m.json"), "--rest-gate", "1.5", match="rest gate")
+    one_line_error(capsys, "gestures", "train", str(files["calib"]), "-o",
+                   str(files["root"] / "m.json"), "--paper", "--rest-gate", "0.9",
+                   match="rest-gate")

@@ -112,8 +112,11 @@ def test_selection_score_is_the_heldout_accuracy_of_the_chosen_candidate(calibra
         means, covars, _ = sel.fit_gaussians(X, np.where(train, labels, -1),
                                              chosen["covariance_type"], chosen["shrinkage"],
                                              sel.variance_floor(X))
+        # the rest gate's ceiling comes from the fold's training frames too
+        ceiling = (None if chosen["rest_gate"] is None else sel.rest_ceiling(
+            X, np.where(train, labels, -1), chosen["rest_gate"]).tolist())
         fold_model = GestureHMM.from_dict({**m.to_dict(), "means": means.tolist(),
-                                           "covars": covars.tolist()})
+                                           "covars": covars.tolist(), "rest_ceiling": ceiling})
         for a, b in sel.segments(folds == f, seq):
             decoder = GestureDecoder(fold_model)
             posts = np.array([decoder.step(x) for x in X[a:b]])

@@ -155,6 +155,16 @@ def _shrinkage(text: str):
     return value
 
 
+def _rest_gate(text: str):
+    word = text.strip().lower()
+    if word in ("auto", "off"):
+        return word
+    value = finite_float(text)
+    if not 0.0 < value < 1.0:
+        raise argparse.ArgumentTypeError("rest gate must be auto, off or a quantile in (0, 1)")
+    return value
+
+
 def _add_label_options(parser) -> None:
     parser.add_argument("--labels", metavar="COLUMN", default=None,
                         help="train from this label column (a header name or a 1-based column "
@@ -203,10 +213,14 @@ def _add_model_options(parser) -> None:
                         help="Baum-Welch refinement (auto: where it helps the held-out folds)")
     parser.add_argument("--iterations", type=nonnegative_int, default=None,
                         help="maximum Baum-Welch iterations (10)")
+    parser.add_argument("--rest-gate", type=_rest_gate, default=None,
+                        help="decode a frame as rest when every feature is below this quantile "
+                             "of the calibration's rest frames (0.9, ours), off, or auto "
+                             "(on or off, chosen on held-out repetitions)")
 
 
 _MODEL_OPTIONS = ("features", "covariance", "shrinkage", "window", "shift", "self_transition",
-                  "emission_weight", "baum_welch", "iterations")
+                  "emission_weight", "baum_welch", "iterations", "rest_gate")
 
 
 def _model_factory(args):
@@ -230,6 +244,8 @@ def _model_factory(args):
                   emission_weight=("auto" if args.emission_weight is None
                                    else args.emission_weight),
                   baum_welch=bw, n_iter=10 if args.iterations is None else args.iterations)
+    if args.rest_gate is not None:
+        kwargs["rest_gate"] = None if args.rest_gate == "off" else args.rest_gate
     GestureHMM(**kwargs)  # validate the options before any work
     return lambda: GestureHMM(**kwargs)
 
@@ -423,8 +439,10 @@ def run_train(args: argparse.Namespace) -> int:
         + f"{model.covariance_type} covariance"
         + (f" (shrinkage {model.shrinkage})" if model.covariance_type != "diag" else "")
         + f", self-transition {model.self_transition:g}, emission weight "
-        f"{model.emission_weight:g}, Baum-Welch "
-        f"{'used' if info['baum_welch_used'] else 'not used'}"
+        f"{model.emission_weight:g}, "
+        + (f"rest gate at the rest frames' {model.rest_gate:g} quantile"
+           if model.rest_gate is not None else "no rest gate")
+        + f", Baum-Welch {'used' if info['baum_welch_used'] else 'not used'}"
     )
     if selection.get("heldout_accuracy") is not None:
         text += (f"\nheld-out accuracy {selection['heldout_accuracy']:.3f} "

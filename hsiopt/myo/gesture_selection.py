@@ -1,7 +1,7 @@
 """Held-out model selection for the gesture HMM: folds, shrunk Gaussians, the emission density.
 
 Every training choice of :class:`hsiopt.myo.gestures.GestureHMM` (covariance type and shrinkage,
-stickiness of the transitions, emission tempering, Baum-Welch or not) is decided here on frames
+stickiness of the transitions, emission tempering, the rest gate, Baum-Welch or not) is decided here on frames
 the candidate was *not* fitted to:
 
 * **Folds** (:func:`heldout_folds`): the runs of each gesture in the frame truth are its
@@ -17,6 +17,8 @@ the candidate was *not* fitted to:
 * **Features** (``features="auto"``, :data:`FEATURE_CANDIDATES`): the time scale of the
   per-channel log-variance -- the whole window or its last part -- on the same frames; every
   candidate's columns come from one pass (:func:`feature_union`).
+* **Rest gate** (:func:`gate_rest`): frames whose every activity feature is below the
+  :data:`REST_GATE_QUANTILE` of the training part's rest frames are decoded as rest; on or off.
 * **Forward filter** (:func:`batched_forward`): the HMM's filtering recursion
   (:func:`hsiopt.myo.gesture_decoder.forward_filter`, hmmlearn's forward pass) for many
   ``(self_transition, emission_weight)`` pairs, with the order-free transition matrix (``p`` on
@@ -220,6 +222,74 @@ def log_gaussian(X: np.ndarray, means: np.ndarray, covars: np.ndarray | None = N
         out = log_norm[None, :] - 0.5 * quad
     out[np.isnan(out)] = -np.inf
     return out
+
+
+# ---------------------------------------------------------------------------------- rest gate
+#: Features every column of which grows with muscle activity (amplitude or variance of a channel
+#: over the window or a sub-window): the only ones the rest gate reads.
+ACTIVITY_FEATURES = ("std", "var", "mav", "rms", "wl", "logvar")
+#: The rest gate's quantile (ours, sixth pass of issue 8): a frame is *quiet* when every feature
+#: is below this quantile of the calibration's rest frames.
+REST_GATE_QUANTILE = 0.9
+
+
+def gate_applies(features: str) -> bool:
+    """Whether the rest gate can read feature set ``features`` (only activity features)."""
+    from hsiopt.myo.features import parse_feature_set, split_token
+
+    return all(split_token(t)[0] in ACTIVITY_FEATURES for t in parse_feature_set(features))
+
+
+def rest_ceiling(X: np.ndarray, labels: np.ndarray, quantile: float) -> np.ndarray | None:
+    """Per-feature ``quantile`` of the rest-labelled frames, shape (d,) (None with fewer than
+    3 of them).
+
+    Parameters
+    ----------
+    X : ndarray, shape (k, d)
+        Feature frames (activity features, :func:`gate_applies`).
+    labels : ndarray, shape (k,), int
+        Gesture index per frame, -1 where unknown.
+    quantile : float in (0, 1)
+    """
+    rest = np.asarray(X)[np.asarray(labels) == REST]
+    if rest.shape[0] < 3:
+        return None
+    return np.quantile(rest, quantile, axis=0)
+
+
+def gate_rest(log_b: np.ndarray, X: np.ndarray, ceiling: np.ndarray | None) -> np.ndarray:
+    """The rest gate: a frame no more active than the calibration's rest on any feature is rest.
+
+    Where every feature of a frame is below ``ceiling`` (:func:`rest_ceiling`), the gestures'
+    log-densities become ``-inf`` and rest keeps its own, so the forward recursion and the
+    per-window classifier both decode rest there. A Gaussian classifier extrapolates linearly (or
+    quadratically) far from its training frames, and a recording quieter than its calibration's
+    rest can land on a gesture's side of a boundary; the gate is the "no motion" threshold of
+    myoelectric pattern recognition applied to every channel at once.
+
+    Parameters
+    ----------
+    log_b : ndarray, shape (k, 5) or (5,)
+        Log emission densities.
+    X : ndarray, shape (k, d) or (d,)
+        The frames they belong to.
+    ceiling : ndarray, shape (d,), or None
+        None: ``log_b`` unchanged.
+
+    Returns
+    -------
+    ndarray, the shape of ``log_b`` (a new array where a frame is gated).
+    """
+    if ceiling is None:
+        return log_b
+    quiet = np.all(np.atleast_2d(X) < ceiling, axis=1)
+    if not quiet.any():
+        return log_b
+    out = np.atleast_2d(np.array(log_b, dtype=float))
+    gestures = np.arange(N_STATES) != REST
+    out[np.ix_(quiet, gestures)] = -np.inf
+    return out if np.ndim(log_b) == 2 else out[0]
 
 
 # ------------------------------------------------------------------------------ forward filter

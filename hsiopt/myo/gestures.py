@@ -95,8 +95,8 @@ __all__ = [
 ]
 
 FORMAT = "hsiopt-gesture-hmm"
-FORMAT_VERSION = 2
-READABLE_VERSIONS = (1, 2)
+FORMAT_VERSION = 3  # 3: the rest gate (rest_gate, rest_ceiling)
+READABLE_VERSIONS = (1, 2, 3)
 N_STATES = len(GESTURES)
 REST = GESTURES.index("rest")
 #: Numerical limits a loaded model must respect (features are at most ~1e4 in magnitude: the
@@ -373,6 +373,13 @@ class GestureHMM:
     baum_welch : "auto", bool
         Refine means and covariances with Baum-Welch after the supervised fit: always, never, or
         where it improves the held-out folds.
+    rest_gate : float in (0, 1), "auto" or None
+        The rest gate (:func:`hsiopt.myo.gesture_selection.gate_rest`, ours): a frame whose every
+        feature is below this quantile of the calibration's rest frames is decoded as rest.
+        Default :data:`~hsiopt.myo.gesture_selection.REST_GATE_QUANTILE` (0.9, a design
+        constant like the window, fixed in the sixth pass: see docs/gestures.md); ``"auto"``
+        chooses on held-out folds between no gate and that quantile; None: no gate. Only for
+        activity features (:func:`~hsiopt.myo.gesture_selection.gate_applies`); otherwise off.
     n_iter : int
         Maximum Baum-Welch iterations.
     guard_s : float
@@ -398,6 +405,7 @@ class GestureHMM:
         n_iter: int = 10,
         guard_s: float = 0.25,
         selection_rule: str = "one_se",
+        rest_gate: str | float | None = sel.REST_GATE_QUANTILE,
     ):
         if not isinstance(features, str):
             raise InputError(f"features must be a feature-set name or 'auto', got {features!r}")
@@ -430,6 +438,14 @@ class GestureHMM:
             raise InputError(f"selection_rule must be 'one_se' or 'max_accuracy', got "
                              f"{selection_rule!r}")
         self.selection_rule = selection_rule
+        if rest_gate is not None and rest_gate != "auto":
+            rest_gate = _probability(rest_gate, "rest_gate")
+            if rest_gate >= 1.0:
+                raise InputError(f"rest_gate must be 'auto', None or a quantile in (0, 1), got "
+                                 f"{rest_gate!r}")
+        self.rest_gate = rest_gate
+        #: Per-feature ceiling of the rest gate, shape (d,), or None (no gate); set by training.
+        self.rest_ceiling_: np.ndarray | None = None
         self.covariance_type = covariance_type
         self.shrinkage = shrinkage
         self.baum_welch = baum_welch
@@ -448,7 +464,7 @@ class GestureHMM:
         paper gives no transition matrix: the order-free 0.8 (ours) is used."""
         return cls(features="mean_std", window_s=1.0, shift_s=0.2, rate=rate,
                    covariance_type="diag", shrinkage=0.0, self_transition=0.8,
-                   emission_weight=1.0, baum_welch=True)
+                   emission_weight=1.0, baum_welch=True, rest_gate=None)
 
     def __repr__(self) -> str:
         state = "fitted" if self.is_fitted else "unfitted"
@@ -486,7 +502,8 @@ class GestureHMM:
         Returns
         -------
         logB : ndarray, shape (k, 5) (or (5,) for one frame)
-            ``-inf`` where a density underflows (never NaN).
+            ``-inf`` where a density underflows (never NaN), and for every gesture but rest on
+        the frames the rest gate holds (:attr:`rest_ceiling_`).
         """
         self._require_fitted()
         X = np.asarray(X, dtype=float)
@@ -495,7 +512,8 @@ class GestureHMM:
         if X2.shape[1] != self.means_.shape[1]:
             raise InputError(f"feature frames have {X2.shape[1]} values, the model expects "
                              f"{self.means_.shape[1]}")
-        out = sel.log_gaussian(X2, self.means_, factors=self._factors)
+        out = sel.gate_rest(sel.log_gaussian(X2, self.means_, factors=self._factors), X2,
+                            self.rest_ceiling_)
         return out[0] if single else out
 
     # ------------------------------------------------------------------ training
@@ -630,6 +648,11 @@ class GestureHMM:
         self.shrinkage = choice["shrinkage"]
         self.self_transition = choice["self_transition"]
         self.emission_weight = choice["emission_weight"]
+        self.rest_gate = choice["rest_gate"]
+        self.rest_ceiling_ = (None if self.rest_gate is None
+                              else sel.rest_ceiling(X, labels, self.rest_gate))
+        if self.rest_ceiling_ is None:
+            self.rest_gate = None
         self.transmat_ = self.prior_transmat(self.self_transition)
         self.startprob_ = np.full(N_STATES, 1.0 / N_STATES)
         self.means_, self.covars_ = means, covars
@@ -670,6 +693,12 @@ class GestureHMM:
                 out.append((cov, shrink))
         return out
 
+    def _gate_options(self, features: str) -> tuple:
+        """The rest-gate quantiles to try for ``features`` (None: no gate), simplest first."""
+        if self.rest_gate is None or not sel.gate_applies(features):
+            return (None,)
+        return (None, sel.REST_GATE_QUANTILE) if self.rest_gate == "auto" else (self.rest_gate,)
+
     def _select(self, X, labels, truth, seq, floor, info, feature_sets, union) -> dict:
         """Choose every 'auto' setting on held-out folds (``X``: frames of feature set ``union``;
         ``feature_sets``: the candidates among them); record the candidates' scores."""
@@ -678,13 +707,15 @@ class GestureHMM:
         bw_options = [False, True] if self.baum_welch == "auto" else [bool(self.baum_welch)]
         if self.n_iter == 0:
             bw_options = [False]
+        gates = {f: self._gate_options(f) for f in feature_sets}
         default = {"features": feature_sets[0],
                    "covariance_type": emissions[0][0], "shrinkage": emissions[0][1],
                    "self_transition": grid[0][0] if len(grid) == 1 else 0.8,
                    "emission_weight": grid[0][1] if len(grid) == 1 else 0.5,
+                   "rest_gate": gates[feature_sets[0]][0],
                    "baum_welch": bw_options[-1] if len(bw_options) == 1 else False}
         undecided = (len(emissions) > 1 or len(grid) > 1 or len(bw_options) > 1
-                     or len(feature_sets) > 1)
+                     or len(feature_sets) > 1 or len(gates[feature_sets[0]]) > 1)
         if not undecided:
             info["selection"] = {"folds": 0, "scheme": "nothing to choose", "candidates": []}
             return default
@@ -710,26 +741,32 @@ class GestureHMM:
         columns = {f: feature_columns(f, union) for f in feature_sets}
         for features, (cov, shrink) in ((f, e) for f in feature_sets for e in emissions):
             Xf, floor_f = X[:, columns[features]], floor[columns[features]]
-            correct = np.zeros(len(grid))
-            log_score = np.zeros(len(grid))
-            spurious = np.zeros(len(grid), dtype=int)
+            gate_options = gates[features]
+            shape = (len(gate_options), len(grid))
+            correct = np.zeros(shape)
+            log_score = np.zeros(shape)
+            spurious = np.zeros(shape, dtype=int)
             total = 0
             for train, held in plan:
                 try:
-                    means, covars, _ = sel.fit_gaussians(Xf, np.where(train, labels, -1), cov,
-                                                         shrink, floor_f)
+                    fold_labels = np.where(train, labels, -1)
+                    means, covars, _ = sel.fit_gaussians(Xf, fold_labels, cov, shrink, floor_f)
+                    ceilings = [None if q is None else sel.rest_ceiling(Xf, fold_labels, q)
+                                for q in gate_options]
                     for a, b in held:
                         known = truth[a:b] >= 0
                         if not known.any():
                             continue
-                        log_b = sel.log_gaussian(Xf[a:b], means, covars)
-                        post = sel.batched_forward(log_b, [g[0] for g in grid],
-                                                   [g[1] for g in grid])
-                        states = post.argmax(axis=2)
-                        correct += (states[:, known] == truth[a:b][known]).sum(axis=1)
-                        true_post = post[:, np.flatnonzero(known), truth[a:b][known]]
-                        log_score += np.log(np.maximum(true_post, 1e-300)).sum(axis=1)
-                        spurious += [sel.event_errors(st, truth[a:b])[0] for st in states]
+                        plain = sel.log_gaussian(Xf[a:b], means, covars)
+                        for g, ceiling in enumerate(ceilings):
+                            post = sel.batched_forward(sel.gate_rest(plain, Xf[a:b], ceiling),
+                                                       [t[0] for t in grid],
+                                                       [t[1] for t in grid])
+                            states = post.argmax(axis=2)
+                            correct[g] += (states[:, known] == truth[a:b][known]).sum(axis=1)
+                            true_post = post[:, np.flatnonzero(known), truth[a:b][known]]
+                            log_score[g] += np.log(np.maximum(true_post, 1e-300)).sum(axis=1)
+                            spurious[g] += [sel.event_errors(st, truth[a:b])[0] for st in states]
                         total += int(known.sum())
                 except np.linalg.LinAlgError:
                     correct[:] = -1
@@ -737,14 +774,16 @@ class GestureHMM:
             n_heldout = max(n_heldout, total)
             scores = correct / max(total, 1)
             log_score /= max(total, 1)
-            for (p, w), sc, sp, ls in zip(grid, scores, spurious, log_score):
-                results.append({"features": features, "covariance_type": cov,
-                                "shrinkage": shrink,
-                                "self_transition": p, "emission_weight": w,
-                                "baum_welch": False, "heldout_accuracy": float(sc),
-                                "heldout_spurious_onsets": int(sp),
-                                "heldout_log_score": float(ls)})
-                spurious_all.append(int(sp))
+            for g, q in enumerate(gate_options):
+                for (p, w), sc, sp, ls in zip(grid, scores[g], spurious[g], log_score[g]):
+                    results.append({"features": features, "covariance_type": cov,
+                                    "shrinkage": shrink,
+                                    "self_transition": p, "emission_weight": w,
+                                    "rest_gate": q,
+                                    "baum_welch": False, "heldout_accuracy": float(sc),
+                                    "heldout_spurious_onsets": int(sp),
+                                    "heldout_log_score": float(ls)})
+                    spurious_all.append(int(sp))
         accuracies = [r["heldout_accuracy"] for r in results]
         chosen = (sel.choose_candidate(accuracies, spurious_all, n_heldout,
                                        [r["heldout_log_score"] for r in results])
@@ -763,7 +802,8 @@ class GestureHMM:
         info["selection"] = {
             "folds": len(plan), "scheme": scheme,
             "chosen": {k: best[k] for k in ("features", "covariance_type", "shrinkage",
-                                            "self_transition", "emission_weight", "baum_welch")},
+                                            "self_transition", "emission_weight", "rest_gate",
+                                            "baum_welch")},
             "heldout_accuracy": best["heldout_accuracy"],
             "heldout_spurious_onsets": best["heldout_spurious_onsets"],
             "rule": self.selection_rule,
@@ -773,7 +813,8 @@ class GestureHMM:
                  if abs(r["self_transition"] - 1.0 / N_STATES) < 1e-12
                  and r["features"] == best["features"]
                  and r["covariance_type"] == best["covariance_type"]
-                 and r["shrinkage"] == best["shrinkage"]), default=None),
+                 and r["shrinkage"] == best["shrinkage"]
+                 and r["rest_gate"] == best["rest_gate"]), default=None),
             "candidates": results,
         }
         return best
@@ -784,6 +825,8 @@ class GestureHMM:
             means, covars, _ = sel.fit_gaussians(X, np.where(train, labels, -1),
                                                  best["covariance_type"], best["shrinkage"],
                                                  floor)
+            ceiling = (None if best["rest_gate"] is None
+                       else sel.rest_ceiling(X, np.where(train, labels, -1), best["rest_gate"]))
             transmat = self.prior_transmat(best["self_transition"])
             train_frames = np.ones(X.shape[0], dtype=bool)
             for a, b in held:
@@ -796,8 +839,9 @@ class GestureHMM:
                 known = truth[a:b] >= 0
                 if not known.any():
                     continue
-                post = sel.batched_forward(sel.log_gaussian(X[a:b], means, covars),
-                                           [best["self_transition"]], [best["emission_weight"]])
+                log_b = sel.gate_rest(sel.log_gaussian(X[a:b], means, covars), X[a:b], ceiling)
+                post = sel.batched_forward(log_b, [best["self_transition"]],
+                                           [best["emission_weight"]])
                 correct += int((post[0].argmax(axis=1)[known] == truth[a:b][known]).sum())
                 total += int(known.sum())
         return correct / max(total, 1)
@@ -892,7 +936,8 @@ class GestureHMM:
         return DecodeResult(t=t, states=states, posterior=posterior)
 
     def to_hmmlearn(self):
-        """The same model as an ``hmmlearn.hmm.GaussianHMM`` (for cross-checks)."""
+        """The same model as an ``hmmlearn.hmm.GaussianHMM`` (for cross-checks), without the rest
+        gate (hmmlearn has none): it agrees with :meth:`filter` where no frame is gated."""
         from hmmlearn import hmm
 
         self._require_fitted()
@@ -920,6 +965,8 @@ class GestureHMM:
             "self_transition": self.self_transition,
             "emission_weight": self.emission_weight,
             "baum_welch": self.baum_welch,
+            "rest_gate": self.rest_gate,
+            "rest_ceiling": None if self.rest_ceiling_ is None else self.rest_ceiling_.tolist(),
             "n_iter": self.n_iter,
             "guard_s": self.guard_s,
             "startprob": self.startprob_.tolist(),
@@ -937,7 +984,8 @@ class GestureHMM:
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "model") -> GestureHMM:
-        """Rebuild a model from :meth:`to_dict` output (format versions 1 and 2).
+        """Rebuild a model from :meth:`to_dict` output (format versions 1 to 3; before 3, no rest
+        gate).
 
         Raises :class:`FileFormatError` if it is not one, or if its numbers cannot give a valid
         decoder: non-finite or huge means, covariances that are not positive definite, are
@@ -972,7 +1020,10 @@ class GestureHMM:
                         self_transition=data["self_transition"],
                         emission_weight=data.get("emission_weight"),
                         baum_welch=data.get("baum_welch", "auto"),
-                        n_iter=data.get("n_iter", 10), guard_s=data.get("guard_s", 0.25))
+                        n_iter=data.get("n_iter", 10), guard_s=data.get("guard_s", 0.25),
+                        rest_gate=data.get("rest_gate"))
+            if model.rest_gate == "auto":
+                raise ValueError("a trained model names its rest gate, not 'auto'")
             if "auto" in (model.covariance_type, model.self_transition, model.emission_weight):
                 raise ValueError("a trained model names its chosen settings, not 'auto'")
             arrays = {}
@@ -1019,11 +1070,25 @@ class GestureHMM:
                       f"{condition.max():.3g} > {MAX_CONDITION:g})")
         model.means_, model.covars_ = means, covars
         model.transmat_, model.startprob_ = transmat, startprob
+        ceiling = data.get("rest_ceiling")
+        if (ceiling is None) != (model.rest_gate is None):
+            raise bad("rest_gate and rest_ceiling must both be given or both be null")
+        if ceiling is not None:
+            try:
+                ceiling = _number_array(ceiling, "rest_ceiling")
+            except TypeError as exc:
+                raise bad(str(exc)) from None
+            if ceiling.shape != (d,) or not np.all(np.isfinite(ceiling)):
+                raise bad(f"rest_ceiling must be {d} finite numbers")
+            if not sel.gate_applies(model.settings.features):
+                raise bad(f"a rest gate needs activity features, not "
+                          f"{model.settings.features!r}")
+            model.rest_ceiling_ = ceiling
         training = data.get("training")
         model.training_ = training if isinstance(training, dict) else {}
         model._prepare()
         probe = np.vstack([means, means.mean(axis=0, keepdims=True)])
-        if not np.all(np.isfinite(model.log_emission(probe))):
+        if not np.all(np.isfinite(sel.log_gaussian(probe, means, factors=model._factors))):
             raise bad("the log-likelihood of a probe frame (the state means) is not finite")
         return model
 
