@@ -20,19 +20,24 @@ Data sets (every number is on frames the decoder was not trained on):
   cross-validated the same way.
 - ``real_10101``: a third participant of the same dataset (10101-1,
   ``tests/fixtures/real/myo_readings_10101-1.npz``), pulled the same way and evaluated the same
-  way as ``real_10000``. **Confirmatory**: it was added after every design choice of the decoder
-  and its defaults had been made (on the sets above) and was used for none of them -- it is the
-  only set here on which nothing was tuned, even indirectly.
-- ``real_19999`` and ``real_6666_left``: two more confirmatory participants of the same dataset
-  (fifth pass; 6666 wears the band on the left arm), chosen from the file listing by a fixed
-  rule before any of their data was read, pulled and evaluated exactly as ``real_10101``, with
-  the decoder unchanged.
-- ``real_10101_s2`` and ``real_19999_s2``: the second session (the band put on again) of two
-  confirmatory participants, pulled and evaluated the same way (a new recording of a person
-  already in the study: new folds, not a new person).
+  way as ``real_10000`` (fourth pass).
+- ``real_19999`` and ``real_6666_left``: two more participants of the same dataset (fifth pass;
+  6666 wears the band on the left arm), and ``real_10101_s2`` and ``real_19999_s2``, the second
+  session (the band put on again) of two of them. These five were confirmatory for the fifth
+  pass's decoder (added after its design, run once). Its one fold below 0.75 (10101 session 2)
+  led to the sixth pass's rest gate (:func:`hsiopt.myo.gesture_selection.gate_rest`), designed
+  looking at these sets: they are design sets now.
+- ``real_10101_s3``, ``real_19999_s3``, ``real_6666_left_s2``, ``real_10000_s2`` and
+  ``real_10000_s3`` (:data:`CONFIRMATORY`): further sessions of four people already in the
+  study, chosen from the listing by a rule fixed before their data was read (6666-3, the fourth
+  by the first rule, was set aside on its labels alone and replaced by the sessions of 10000),
+  vendored after the rest gate was frozen (commit 029c0d7) and run once. **These are the
+  confirmatory sets of the decoder as it is**: nothing was tuned on them, even indirectly.
+  They are new recordings, not new people.
 
-Besides each set, ``pooled.csv`` pools every fold of the real sets (and of the confirmatory
-ones) with equal weight, with the standard error of the mean default - LDA difference over
+Besides each set, ``pooled.csv`` pools the folds with equal weight: every real set
+(``real_all``), the sets the current design looked at (``real_design``) and the confirmatory
+ones (``real_confirmatory``), with the standard error of the mean default - LDA difference over
 folds (the unit of issue 8's own table, a public set's folds over its people; per set and
 pooled in ``difference.png``).
 
@@ -75,25 +80,42 @@ REAL_MAP = "7=fist,3=spread,2=wave_up,1=wave_down,0=rest"
 REAL_ROOT = Path(__file__).resolve().parent.parent / "tests" / "fixtures" / "real"
 REAL_DIR = REAL_ROOT / "myo_readings_60186-1"
 REAL_NPZ = REAL_ROOT / "myo_readings_10000-1.npz"
-#: the confirmatory participants: each added after the design and used for no decision (set
-#: name -> NPZ fixture); 10101 in the fourth pass, 19999 and 6666 (left hand) in the fifth, and
-#: the second sessions of 10101 and 19999 (the band put on again) at the end of the fifth
-CONFIRMATORY_NPZ = {"real_10101": REAL_ROOT / "myo_readings_10101-1.npz",
-                    "real_19999": REAL_ROOT / "myo_readings_19999-1.npz",
-                    "real_6666_left": REAL_ROOT / "myo_readings_6666-1.npz",
-                    "real_10101_s2": REAL_ROOT / "myo_readings_10101-2.npz",
-                    "real_19999_s2": REAL_ROOT / "myo_readings_19999-2.npz"}
-REAL_NPZ_CONFIRMATORY = CONFIRMATORY_NPZ["real_10101"]
+#: The recordings vendored as NPZ after the first design (set name -> fixture), in the order
+#: they were added: 10101 in the fourth pass; 19999, 6666 (left arm) and the second sessions of
+#: 10101 and 19999 (the band put on again) in the fifth; further sessions of 10101, 19999, 6666
+#: and 10000 in the sixth. Each was chosen from the file listing by a rule fixed before its data
+#: was read (tests/fixtures/real/README.md; 6666-3 was set aside on its labels alone).
+NPZ_SETS = {"real_10101": REAL_ROOT / "myo_readings_10101-1.npz",
+            "real_19999": REAL_ROOT / "myo_readings_19999-1.npz",
+            "real_6666_left": REAL_ROOT / "myo_readings_6666-1.npz",
+            "real_10101_s2": REAL_ROOT / "myo_readings_10101-2.npz",
+            "real_19999_s2": REAL_ROOT / "myo_readings_19999-2.npz",
+            "real_10101_s3": REAL_ROOT / "myo_readings_10101-3.npz",
+            "real_19999_s3": REAL_ROOT / "myo_readings_19999-3.npz",
+            "real_6666_left_s2": REAL_ROOT / "myo_readings_6666-2.npz",
+            "real_10000_s2": REAL_ROOT / "myo_readings_10000-2.npz",
+            "real_10000_s3": REAL_ROOT / "myo_readings_10000-3.npz"}
+#: The sets confirmatory for the decoder as it is: added after its last design change (the rest
+#: gate of the sixth pass, frozen at commit 029c0d7) and used for no decision. The five NPZ sets
+#: before them were confirmatory for the fifth pass's decoder; the rest gate was then designed
+#: looking at them (10101 and 10101 session 2 above all), so they are design sets now.
+CONFIRMATORY = ("real_10101_s3", "real_19999_s3", "real_6666_left_s2", "real_10000_s2",
+                "real_10000_s3")
 #: figure labels of the sets (bar chart ticks, scale-panel titles)
 TICKS = {"synthetic": "synthetic\n1-min calibration",
          "synthetic_short_repeated": "synthetic stress\n(set-2-like) 15 s cal.,\nrepeated samples",
          "real_60186": "real Myo excerpt\n(participant 60186)",
          "real_10000": "real Myo\n(participant 10000)",
-         "real_10101": "real Myo\n(participant 10101,\nconfirmatory)",
-         "real_19999": "real Myo\n(participant 19999,\nconfirmatory)",
-         "real_6666_left": "real Myo, left arm\n(participant 6666,\nconfirmatory)",
-         "real_10101_s2": "real Myo\n(10101, session 2,\nconfirmatory)",
-         "real_19999_s2": "real Myo\n(19999, session 2,\nconfirmatory)"}
+         "real_10101": "real Myo\n(participant 10101)",
+         "real_19999": "real Myo\n(participant 19999)",
+         "real_6666_left": "real Myo, left arm\n(participant 6666)",
+         "real_10101_s2": "real Myo\n(10101, session 2)",
+         "real_19999_s2": "real Myo\n(19999, session 2)",
+         "real_10101_s3": "real Myo\n(10101, session 3,\nconfirmatory)",
+         "real_19999_s3": "real Myo\n(19999, session 3,\nconfirmatory)",
+         "real_6666_left_s2": "real, left arm\n(6666, session 2,\nconfirmatory)",
+         "real_10000_s2": "real Myo\n(10000, session 2,\nconfirmatory)",
+         "real_10000_s3": "real Myo\n(10000, session 3,\nconfirmatory)"}
 
 
 def _synthetic_data(seed: int, live_seconds: float, short_repeated: bool):
@@ -224,7 +246,7 @@ def _real_npz_data(path):
 REAL_SETS = {"real_60186": _real_60186_data,
              "real_10000": lambda: _real_npz_data(REAL_NPZ),
              **{name: (lambda path=path: _real_npz_data(path))
-                for name, path in CONFIRMATORY_NPZ.items()}}
+                for name, path in NPZ_SETS.items()}}
 
 
 def load_real_npz(path: str | Path = REAL_NPZ) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -329,7 +351,8 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
     for entry in table:
         entry.update(_paired_difference(folds[entry["set"]]))
     pooled = [pooled_sets("real_all", list(REAL_SETS), folds),
-              pooled_sets("real_confirmatory", list(CONFIRMATORY_NPZ), folds)]
+              pooled_sets("real_design", [n for n in REAL_SETS if n not in CONFIRMATORY], folds),
+              pooled_sets("real_confirmatory", list(CONFIRMATORY), folds)]
     scale_rows = _scale_comparison(seed, n_seeds, live_seconds, scheduler, real, table,
                                    folds)
 
@@ -471,8 +494,9 @@ def _figure(folds, table, out, quick, save):
              "calibration), per-window and the stress cases: our choices. LDA: log-variance, "
              "0.5 s/0.1 s, the same frames and labels.\nDotted line: 0.75. Spurious onset: a "
              "decoded gesture onset that is not the first detection of a true gesture (a "
-             "command nobody gave).\nRight of the dashed line: the confirmatory participants, each "
-             "added after every design choice of the decoder and used for none.", fontsize=7)
+             "command nobody gave).\nRight of the dashed line: the confirmatory recordings, "
+             "added after the decoder's last design change (the rest gate) and used for no "
+             "decision.", fontsize=7)
     fig.tight_layout(rect=(0, 0.065, 1, 1))
     save(fig, out / "accuracy.png", dpi=110)
     plt.close(fig)
@@ -480,7 +504,7 @@ def _figure(folds, table, out, quick, save):
 
 def _confirmatory_line(names, axes):
     """A dashed line left of the first confirmatory set (they come last)."""
-    first = [i for i, n in enumerate(names) if n in CONFIRMATORY_NPZ]
+    first = [i for i, n in enumerate(names) if n in CONFIRMATORY]
     for axis in axes:
         if first:
             axis.axvline(first[0] - 0.5, color="k", lw=0.8, ls="--")
@@ -496,7 +520,8 @@ def _difference_figure(folds, table, pooled, out, quick, save):
 
     names = [t["set"] for t in table]
     labels = [TICKS.get(n, n) for n in names] + [
-        "all real participants\n(pooled folds)", "confirmatory\nparticipants (pooled)"]
+        "all real recordings\n(pooled folds)", "design recordings\n(pooled)",
+        "confirmatory\nrecordings (pooled)"]
     entries = table + pooled
     fig, ax = plt.subplots(figsize=(max(13.0, 1.45 * len(entries)), 4.8))
     for x, entry in enumerate(entries):
@@ -521,12 +546,12 @@ def _difference_figure(folds, table, pooled, out, quick, save):
     ax.set_title("Does the default decoder (ours) beat the LDA baseline? Squares: mean over "
                  "folds, bars: +-1 standard error over folds; dots (left): folds"
                  + (" [quick]" if quick else ""), fontsize=10)
-    fig.text(0.01, 0.01, "Right of the dashed line: confirmatory participants (added after the "
-             "design, used for no decision). Pooled: every fold of those people weighted "
-             "equally, as issue 8's own table pools a public data set's folds over people (all "
-             "are people of one public set;\nsession 2 = the same person, band put on again). "
-             "Two folds per recording make each bar crude; the pooled bars' standard errors "
-             "treat folds as independent.", fontsize=7)
+    fig.text(0.01, 0.01, "Right of the dashed line: confirmatory recordings (added after the "
+             "decoder's last design change, the rest gate; used for no decision). Pooled: every "
+             "fold of those recordings weighted equally, as issue 8's own table pools a public "
+             "data set's folds over people (all are people of one public set;\nsession 2, 3 = "
+             "the same person, band put on again). Two folds per recording make each bar crude; "
+             "the pooled bars' standard errors treat folds as independent.", fontsize=7)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
     save(fig, out / "difference.png", dpi=110)
     plt.close(fig)
@@ -543,11 +568,16 @@ def _scale_figure(rows, table, out, quick, save):
               "synthetic_short_repeated": "synthetic stress (set-2-like)",
               "real_60186": "real Myo excerpt (60186)",
               "real_10000": "real Myo, 2 repetitions (10000)",
-              "real_10101": "real Myo (10101, confirmatory)",
-              "real_19999": "real Myo (19999, confirmatory)",
-              "real_6666_left": "real, left arm (6666, conf.)",
-              "real_10101_s2": "real (10101 session 2, conf.)",
-              "real_19999_s2": "real (19999 session 2, conf.)"}
+              "real_10101": "real Myo (10101)",
+              "real_19999": "real Myo (19999)",
+              "real_6666_left": "real, left arm (6666)",
+              "real_10101_s2": "real (10101 session 2)",
+              "real_19999_s2": "real (19999 session 2)",
+              "real_10101_s3": "real (10101 session 3, conf.)",
+              "real_19999_s3": "real (19999 session 3, conf.)",
+              "real_6666_left_s2": "left arm (6666 s. 2, conf.)",
+              "real_10000_s2": "real (10000 session 2, conf.)",
+              "real_10000_s3": "real (10000 session 3, conf.)"}
     ncols = min(len(names), 4 if len(names) <= 8 else 5)
     nrows = -(-len(names) // ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(3.3 * ncols, 4.0 * nrows), squeeze=False)

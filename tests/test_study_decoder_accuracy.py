@@ -9,8 +9,9 @@ import pytest
 
 from hsiopt.myo.gesture_selection import FEATURE_CANDIDATES
 from studies.decoder_accuracy import (
-    CONFIRMATORY_NPZ,
+    CONFIRMATORY,
     DECODERS,
+    NPZ_SETS,
     REAL_SETS,
     SPURIOUS,
     _synthetic_fold,
@@ -26,7 +27,8 @@ def test_decoder_accuracy_study_quick(tmp_path):
     sets = {row["set"] for row in folds}
     assert sets == {"synthetic", "synthetic_short_repeated", "real_60186", "real_10000",
                     "real_10101", "real_19999", "real_6666_left", "real_10101_s2",
-                    "real_19999_s2"}
+                    "real_19999_s2", "real_10101_s3", "real_19999_s3", "real_6666_left_s2",
+                    "real_10000_s2", "real_10000_s3"}
     for entry in summary["table"]:
         rows = [r for r in folds if r["set"] == entry["set"]]
         assert entry["folds"] == len(rows)
@@ -48,7 +50,9 @@ def test_decoder_accuracy_study_quick(tmp_path):
     assert (tmp_path / "difference.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     pooled = {p["pooled"]: p for p in summary["pooled"]}
     assert pooled["real_all"]["sets"].split() == list(REAL_SETS)
-    assert pooled["real_confirmatory"]["sets"].split() == list(CONFIRMATORY_NPZ)
+    assert pooled["real_confirmatory"]["sets"].split() == list(CONFIRMATORY)
+    assert pooled["real_design"]["sets"].split() == [s for s in REAL_SETS if s not in CONFIRMATORY]
+    assert set(CONFIRMATORY) <= set(NPZ_SETS)
     groups = [(e, [e["set"]]) for e in summary["table"]] + [
         (p, p["sets"].split()) for p in summary["pooled"]]
     for entry, members in groups:
@@ -95,16 +99,16 @@ def test_decoder_accuracy_study_quick(tmp_path):
     assert all(fold[SPURIOUS[d]] == again[SPURIOUS[d]] for d in DECODERS)
 
 
-@pytest.mark.parametrize("name", list(CONFIRMATORY_NPZ))
-def test_confirmatory_fixture_layout(name):
-    """Each confirmatory participant's NPZ (added after the design; see
+@pytest.mark.parametrize("name", list(NPZ_SETS))
+def test_npz_fixture_layout(name):
+    """Each NPZ recording vendored after the first design (see
     tests/fixtures/real/README.md): v1 layout, int8 rows in the original order, each file with
     two complete gesture blocks of 3-5.5 s at 200 Hz between rest, and the loader maps its
     labels by REAL_MAP."""
     from hsiopt.myo.gestures import GESTURES
     from studies.decoder_accuracy import load_real_npz
 
-    path = CONFIRMATORY_NPZ[name]
+    path = NPZ_SETS[name]
     codes = {7: "fist", 3: "spread", 2: "wave_up", 1: "wave_down"}
     with np.load(path, allow_pickle=False) as data:
         assert str(data["format"]) == "hsiopt-labelled-emg" and int(data["format_version"]) == 1
