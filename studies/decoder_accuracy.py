@@ -43,7 +43,8 @@ pooled in ``difference.png``).
 
 Decoders: ``default`` = ``GestureHMM()`` (everything chosen on held-out repetitions of the
 calibration, the feature scale too: log-variance over the whole 0.5 s window or its last
-0.4 / 0.3 / 0.2 s, or both scales -- on the same frames, frame times and labels as LDA);
+0.4 / 0.3 / 0.2 s, or both scales -- on the same frames, frame times and labels as LDA; since
+the sixth pass with the rest gate at the 0.9 quantile of the calibration's rest frames);
 ``lda`` = scikit-learn LDA on per-window log-variance (0.5 s / 0.1 s, the same
 labelled frames); ``per_window`` = the default's Gaussians without temporal smoothing;
 ``paper`` = ``GestureHMM.paper()``. Accuracy is over all frames (transitions included) against the
@@ -491,7 +492,8 @@ def _figure(folds, table, out, quick, save):
     fig.text(0.01, 0.005, "Paper's decoder: mean/std, diagonal, 1 s/0.2 s, Baum-Welch, "
              "untempered (as the paper describes it; its 1 s frames are not split by label "
              "changes).\nDefault (feature scale chosen on held-out repetitions of the "
-             "calibration), per-window and the stress cases: our choices. LDA: log-variance, "
+             "calibration; rest gate at the 0.9 quantile of its rest frames), per-window (the "
+             "same, unsmoothed) and the stress cases: our choices. LDA: log-variance, "
              "0.5 s/0.1 s, the same frames and labels.\nDotted line: 0.75. Spurious onset: a "
              "decoded gesture onset that is not the first detection of a true gesture (a "
              "command nobody gave).\nRight of the dashed line: the confirmatory recordings, "
@@ -612,9 +614,10 @@ def _scale_figure(rows, table, out, quick, save):
                  "0.5 s window or its last 0.4/0.3/0.2 s, same frames and labels"
                  + (" [quick]" if quick else ""), fontsize=10)
     fig.text(0.01, 0.01, "Light bars: the scale fixed (0.5 = the whole window; 0.5+0.2 = both "
-             "side by side), every other choice made on held-out repetitions;\ndark bar 'auto': "
-             "the default, which also chooses the scale on held-out repetitions of each "
-             "calibration (never on the test folds). Dots: folds.", fontsize=7)
+             "side by side), every other choice made on held-out repetitions, the rest gate "
+             "on;\ndark bar 'auto': the default, which also chooses the scale on held-out "
+             "repetitions of each calibration (never on the test folds). Dots: folds.",
+             fontsize=7)
     fig.tight_layout(rect=(0, 0.05, 1, 0.95))
     save(fig, out / "scales.png", dpi=110)
     plt.close(fig)
