@@ -34,12 +34,17 @@ Data sets (every number is on frames the decoder was not trained on):
   vendored after the rest gate was frozen (commit 029c0d7) and run once. **These are the
   confirmatory sets of the decoder as it is**: nothing was tuned on them, even indirectly.
   They are new recordings, not new people.
+- ``real_R03`` and ``real_R40052_0`` (:data:`SEVENTH`, also confirmatory): folders ``03`` and
+  ``40052-0`` of the data set's older ``_readings/`` layout (who recorded them is not known),
+  chosen by a rule fixed before their data was read (``01`` and ``02`` were set aside on their
+  labels alone), vendored after the decoder (unchanged since 029c0d7) was again fixed for the
+  seventh pass, and run once.
 
 Besides each set, ``pooled.csv`` pools the folds with equal weight: every real set
 (``real_all``), the sets the current design looked at (``real_design``) and the confirmatory
-ones (``real_confirmatory``), with the standard error of the mean default - LDA difference over
-folds (the unit of issue 8's own table, a public set's folds over its people; per set and
-pooled in ``difference.png``).
+ones (``real_confirmatory``; the seventh pass's alone: ``real_seventh``), with the standard
+error of the mean default - LDA difference over folds (the unit of issue 8's own table, a
+public set's folds over its people; per set and pooled in ``difference.png``).
 
 Decoders: ``default`` = ``GestureHMM()`` (everything chosen on held-out repetitions of the
 calibration, the feature scale too: log-variance over the whole 0.5 s window or its last
@@ -95,13 +100,19 @@ NPZ_SETS = {"real_10101": REAL_ROOT / "myo_readings_10101-1.npz",
             "real_19999_s3": REAL_ROOT / "myo_readings_19999-3.npz",
             "real_6666_left_s2": REAL_ROOT / "myo_readings_6666-2.npz",
             "real_10000_s2": REAL_ROOT / "myo_readings_10000-2.npz",
-            "real_10000_s3": REAL_ROOT / "myo_readings_10000-3.npz"}
+            "real_10000_s3": REAL_ROOT / "myo_readings_10000-3.npz",
+            "real_R03": REAL_ROOT / "myo_readings_R03.npz",
+            "real_R40052_0": REAL_ROOT / "myo_readings_R40052-0.npz"}
 #: The sets confirmatory for the decoder as it is: added after its last design change (the rest
 #: gate of the sixth pass, frozen at commit 029c0d7) and used for no decision. The five NPZ sets
 #: before them were confirmatory for the fifth pass's decoder; the rest gate was then designed
 #: looking at them (10101 and 10101 session 2 above all), so they are design sets now.
+#: The seventh pass's recordings (folders ``03`` and ``40052-0`` of the data set's older
+#: ``_readings/`` layout, participants not named), registered here before the one run; the
+#: decoder was not changed in that pass (docs/gestures.md, "Seventh pass").
+SEVENTH = ("real_R03", "real_R40052_0")
 CONFIRMATORY = ("real_10101_s3", "real_19999_s3", "real_6666_left_s2", "real_10000_s2",
-                "real_10000_s3")
+                "real_10000_s3") + SEVENTH
 #: figure labels of the sets (bar chart ticks, scale-panel titles)
 TICKS = {"synthetic": "synthetic\n1-min calibration",
          "synthetic_short_repeated": "synthetic stress\n(set-2-like) 15 s cal.,\nrepeated samples",
@@ -116,7 +127,9 @@ TICKS = {"synthetic": "synthetic\n1-min calibration",
          "real_19999_s3": "real Myo\n(19999, session 3,\nconfirmatory)",
          "real_6666_left_s2": "real, left arm\n(6666, session 2,\nconfirmatory)",
          "real_10000_s2": "real Myo\n(10000, session 2,\nconfirmatory)",
-         "real_10000_s3": "real Myo\n(10000, session 3,\nconfirmatory)"}
+         "real_10000_s3": "real Myo\n(10000, session 3,\nconfirmatory)",
+         "real_R03": "real Myo\n(older folder 03,\nconfirmatory)",
+         "real_R40052_0": "real Myo\n(older folder 40052-0,\nconfirmatory)"}
 
 
 def _synthetic_data(seed: int, live_seconds: float, short_repeated: bool):
@@ -353,7 +366,8 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
         entry.update(_paired_difference(folds[entry["set"]]))
     pooled = [pooled_sets("real_all", list(REAL_SETS), folds),
               pooled_sets("real_design", [n for n in REAL_SETS if n not in CONFIRMATORY], folds),
-              pooled_sets("real_confirmatory", list(CONFIRMATORY), folds)]
+              pooled_sets("real_confirmatory", list(CONFIRMATORY), folds),
+              pooled_sets("real_seventh", list(SEVENTH), folds)]
     scale_rows = _scale_comparison(seed, n_seeds, live_seconds, scheduler, real, table,
                                    folds)
 
@@ -523,7 +537,7 @@ def _difference_figure(folds, table, pooled, out, quick, save):
     names = [t["set"] for t in table]
     labels = [TICKS.get(n, n) for n in names] + [
         "all real recordings\n(pooled folds)", "design recordings\n(pooled)",
-        "confirmatory\nrecordings (pooled)"]
+        "confirmatory\nrecordings (pooled)", "seventh pass's\nrecordings (pooled)"]
     entries = table + pooled
     fig, ax = plt.subplots(figsize=(max(13.0, 1.45 * len(entries)), 4.8))
     for x, entry in enumerate(entries):

@@ -13,6 +13,7 @@ from studies.decoder_accuracy import (
     DECODERS,
     NPZ_SETS,
     REAL_SETS,
+    SEVENTH,
     SPURIOUS,
     _synthetic_fold,
     main,
@@ -53,6 +54,8 @@ def test_decoder_accuracy_study_quick(tmp_path):
     assert pooled["real_confirmatory"]["sets"].split() == list(CONFIRMATORY)
     assert pooled["real_design"]["sets"].split() == [s for s in REAL_SETS if s not in CONFIRMATORY]
     assert set(CONFIRMATORY) <= set(NPZ_SETS)
+    assert pooled["real_seventh"]["sets"].split() == list(SEVENTH)
+    assert set(SEVENTH) <= set(CONFIRMATORY)
     groups = [(e, [e["set"]]) for e in summary["table"]] + [
         (p, p["sets"].split()) for p in summary["pooled"]]
     for entry, members in groups:
@@ -112,7 +115,10 @@ def test_npz_fixture_layout(name):
     codes = {7: "fist", 3: "spread", 2: "wave_up", 1: "wave_down"}
     with np.load(path, allow_pickle=False) as data:
         assert str(data["format"]) == "hsiopt-labelled-emg" and int(data["format_version"]) == 1
-        assert path.stem.removeprefix("myo_readings_") in str(data["source"])
+        # the source names the session folder (R...: a folder of the older _readings/ layout)
+        stem = path.stem.removeprefix("myo_readings_")
+        folder = f"_readings/{stem[1:]}/" if stem.startswith("R") else f"/{stem}/"
+        assert folder in str(data["source"])
         for code in codes:
             emg, label = data[f"emg_{code}"], data[f"label_{code}"]
             assert emg.dtype == np.int8 and emg.shape == (len(label), 8)
