@@ -1,5 +1,5 @@
 """Held-out gesture-decoding accuracy and spurious onsets: hsiopt's default decoder, an LDA
-baseline, the per-window classifier and the paper's decoder, on five data sets.
+baseline, the per-window classifier and the paper's decoder, on the synthetic armband and 14 real recordings.
 
 Data sets (every number is on frames the decoder was not trained on):
 

@@ -29,7 +29,7 @@ def test_decoder_accuracy_study_quick(tmp_path):
     assert sets == {"synthetic", "synthetic_short_repeated", "real_60186", "real_10000",
                     "real_10101", "real_19999", "real_6666_left", "real_10101_s2",
                     "real_19999_s2", "real_10101_s3", "real_19999_s3", "real_6666_left_s2",
-                    "real_10000_s2", "real_10000_s3"}
+                    "real_10000_s2", "real_10000_s3", "real_R03", "real_R40052_0"}
     for entry in summary["table"]:
         rows = [r for r in folds if r["set"] == entry["set"]]
         assert entry["folds"] == len(rows)
