@@ -147,6 +147,21 @@ def test_selection_score_is_the_heldout_accuracy_of_the_chosen_candidate(calibra
     assert plain.training_["selection"]["heldout_accuracy"] == best
 
 
+def test_auto_covariance_chooses_between_tied_and_diag_only(calibration):
+    """The held-out choice of ``covariance_type="auto"`` never fits one covariance per state
+    (eighth pass); an explicit "full" is still fitted and scored."""
+    m = GestureHMM(baum_welch=False, features="logvar").fit_calibration(calibration)
+    cands = m.training_["selection"]["candidates"]
+    assert {c["covariance_type"] for c in cands} == {"tied", "diag"}
+    assert {(c["covariance_type"], c["shrinkage"]) for c in cands} == {
+        ("tied", "ledoit_wolf"), ("tied", "oas"), ("diag", 0.0)}
+    assert m.covariance_type in ("tied", "diag")
+    full = GestureHMM(baum_welch=False, features="logvar", covariance_type="full",
+                      shrinkage="oas").fit_calibration(calibration)
+    assert {c["covariance_type"] for c in full.training_["selection"]["candidates"]} == {"full"}
+    assert full.covars_.shape == (5, 8, 8) and not np.allclose(full.covars_[0], full.covars_[1])
+
+
 def test_sample_frame_labels_match_brute_force():
     rng = np.random.default_rng(3)
     y = np.repeat(rng.integers(-1, 5, 12), rng.integers(30, 300, 12))

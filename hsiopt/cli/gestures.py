@@ -195,7 +195,8 @@ def _add_model_options(parser) -> None:
                              "or a '+'-list of mean,std,var,mav,rms,wl,logvar,... each "
                              "optionally @SECONDS (over the window's last SECONDS: logvar@0.3)")
     parser.add_argument("--covariance", choices=("auto", "tied", "full", "diag"), default=None,
-                        help="emission covariance (auto: chosen on held-out repetitions)")
+                        help="emission covariance (auto: tied or diag, chosen on held-out "
+                             "repetitions; full only when given)")
     parser.add_argument("--shrinkage", type=_shrinkage, default=None,
                         help="auto (default), ledoit_wolf, oas, or a fixed weight in [0, 1]")
     parser.add_argument("--window", type=positive_float, default=None,

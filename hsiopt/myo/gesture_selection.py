@@ -11,7 +11,8 @@ the candidate was *not* fitted to:
   two contiguous halves instead (2 folds). Training frames whose window overlaps a held-out
   window are dropped, so no EMG sample is on both sides.
 * **Gaussians** (:func:`fit_gaussians`): per-state means; covariance ``"tied"`` (one pooled
-  within-class covariance, as LDA), ``"full"`` (one per state) or ``"diag"``; full and tied ones
+  within-class covariance, as LDA) or ``"diag"`` (:data:`AUTO_COVARIANCE_TYPES`; ``"full"``, one
+  per state, only when asked for); full and tied ones
   shrunk by scikit-learn's Ledoit-Wolf or OAS estimator (the shrinkage intensity is estimated from
   the data, toward a scaled identity), plus a variance floor.
 * **Features** (``features="auto"``, :data:`FEATURE_CANDIDATES`): the time scale of the
@@ -48,6 +49,12 @@ from hsiopt.myo.samples import GESTURES
 
 N_STATES = len(GESTURES)
 COVARIANCE_TYPES = ("tied", "full", "diag")
+#: The covariance candidates of ``covariance_type="auto"`` (eighth pass, ours): one covariance
+#: per state (``"full"``) is left out of the held-out choice. With one repetition of each
+#: gesture to fit on, its 36 parameters per state overfit, and the half-repetition folds of a
+#: short calibration do not see it (issue 8; docs/gestures.md, "Eighth pass"). It is still
+#: available as an explicit ``covariance_type``.
+AUTO_COVARIANCE_TYPES = ("tied", "diag")
 SHRINKAGE_METHODS = ("ledoit_wolf", "oas")
 #: Self-transition candidates; 1/5 is the uniform matrix = the per-window classifier.
 SELF_TRANSITIONS = (0.2, 0.5, 0.8, 0.9, 0.95, 0.98)

@@ -359,8 +359,10 @@ class GestureHMM:
     rate : float
         EMG rate, Hz.
     covariance_type : {"auto", "tied", "full", "diag"}
-        Emission covariance; ``"auto"`` chooses on held-out folds. ``"tied"`` is one shared
-        covariance (the Gaussian classifier is then LDA).
+        Emission covariance; ``"auto"`` chooses between ``"tied"`` and ``"diag"`` on held-out
+        folds (:data:`~hsiopt.myo.gesture_selection.AUTO_COVARIANCE_TYPES`; ``"full"``, one
+        covariance per state, overfits one repetition and is used only when asked for).
+        ``"tied"`` is one shared covariance (the Gaussian classifier is then LDA).
     shrinkage : {"auto", "ledoit_wolf", "oas"} or float in [0, 1]
         Shrinkage of full/tied covariances toward a scaled identity: scikit-learn's estimators
         (intensity from the data) or a fixed weight; ``"auto"`` chooses between the two
@@ -685,7 +687,8 @@ class GestureHMM:
         return self
 
     def _candidates(self):
-        covs = sel.COVARIANCE_TYPES if self.covariance_type == "auto" else (self.covariance_type,)
+        covs = (sel.AUTO_COVARIANCE_TYPES if self.covariance_type == "auto"
+                else (self.covariance_type,))
         shrinks = sel.SHRINKAGE_METHODS if self.shrinkage == "auto" else (self.shrinkage,)
         out = []
         for cov in covs:
