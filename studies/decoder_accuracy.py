@@ -1,5 +1,6 @@
 """Held-out gesture-decoding accuracy and spurious onsets: hsiopt's default decoder, an LDA
-baseline, the per-window classifier and the paper's decoder, on the synthetic armband and 14 real recordings.
+baseline, the per-window classifier and the paper's decoder, on the synthetic armband and 19
+real recordings.
 
 Data sets (every number is on frames the decoder was not trained on):
 
@@ -28,28 +29,27 @@ Data sets (every number is on frames the decoder was not trained on):
   led to the sixth pass's rest gate (:func:`hsiopt.myo.gesture_selection.gate_rest`), designed
   looking at these sets: they are design sets now.
 - ``real_10101_s3``, ``real_19999_s3``, ``real_6666_left_s2``, ``real_10000_s2`` and
-  ``real_10000_s3`` (:data:`CONFIRMATORY`): further sessions of four people already in the
-  study, chosen from the listing by a rule fixed before their data was read (6666-3, the fourth
-  by the first rule, was set aside on its labels alone and replaced by the sessions of 10000),
-  vendored after the rest gate was frozen (commit 029c0d7) and run once. **These are the
-  confirmatory sets of the decoder as it is**: nothing was tuned on them, even indirectly.
-  They are new recordings, not new people.
-- ``real_R03`` and ``real_R40052_0`` (:data:`SEVENTH`, also confirmatory): folders ``03`` and
-  ``40052-0`` of the data set's older ``_readings/`` layout (who recorded them is not known),
-  chosen by a rule fixed before their data was read (``01`` and ``02`` were set aside on their
-  labels alone), vendored after the decoder (unchanged since 029c0d7) was again fixed for the
-  seventh pass, and run once.
+  ``real_10000_s3`` (sixth pass), ``real_R03`` and ``real_R40052_0`` (seventh pass; folders of
+  the data set's older ``_readings/`` layout, who recorded them is not known): further
+  recordings chosen from the listing by rules fixed before their data was read, confirmatory
+  for the decoder frozen at commit 029c0d7 and run once each (docs/gestures.md keeps those
+  results). The eighth pass's change was chosen looking at them: they are design sets now.
+- ``real_12548_s1``, ``real_12548_s2``, ``real_12548_s3`` (participant 12548, new to the
+  study) and ``real_40052_s1``, ``real_40052_s2`` (:data:`CONFIRMATORY`): chosen by a rule
+  fixed before their data was read, vendored after the eighth pass's change was frozen (commit
+  f49c211) and run once. **These are the confirmatory sets of the decoder as it is.**
 
 Besides each set, ``pooled.csv`` pools the folds with equal weight: every real set
 (``real_all``), the sets the current design looked at (``real_design``) and the confirmatory
-ones (``real_confirmatory``; the seventh pass's alone: ``real_seventh``), with the standard
+ones (``real_confirmatory``), with the standard
 error of the mean default - LDA difference over folds (the unit of issue 8's own table, a
 public set's folds over its people; per set and pooled in ``difference.png``).
 
 Decoders: ``default`` = ``GestureHMM()`` (everything chosen on held-out repetitions of the
 calibration, the feature scale too: log-variance over the whole 0.5 s window or its last
 0.4 / 0.3 / 0.2 s, or both scales -- on the same frames, frame times and labels as LDA; since
-the sixth pass with the rest gate at the 0.9 quantile of the calibration's rest frames);
+the sixth pass with the rest gate at the 0.9 quantile of the calibration's rest frames; since
+the eighth pass with a tied or diagonal covariance only);
 ``lda`` = scikit-learn LDA on per-window log-variance (0.5 s / 0.1 s, the same
 labelled frames); ``per_window`` = the default's Gaussians without temporal smoothing;
 ``paper`` = ``GestureHMM.paper()``. Accuracy is over all frames (transitions included) against the
@@ -89,8 +89,10 @@ REAL_NPZ = REAL_ROOT / "myo_readings_10000-1.npz"
 #: The recordings vendored as NPZ after the first design (set name -> fixture), in the order
 #: they were added: 10101 in the fourth pass; 19999, 6666 (left arm) and the second sessions of
 #: 10101 and 19999 (the band put on again) in the fifth; further sessions of 10101, 19999, 6666
-#: and 10000 in the sixth. Each was chosen from the file listing by a rule fixed before its data
-#: was read (tests/fixtures/real/README.md; 6666-3 was set aside on its labels alone).
+#: and 10000 in the sixth; two folders of the older ``_readings/`` layout in the seventh;
+#: participant 12548 and two more sessions of 40052 in the eighth. Each was chosen from the file
+#: listing by a rule fixed before its data was read (tests/fixtures/real/README.md; 6666-3 and
+#: the older folders 01 and 02 were set aside on their labels alone).
 NPZ_SETS = {"real_10101": REAL_ROOT / "myo_readings_10101-1.npz",
             "real_19999": REAL_ROOT / "myo_readings_19999-1.npz",
             "real_6666_left": REAL_ROOT / "myo_readings_6666-1.npz",
@@ -102,17 +104,19 @@ NPZ_SETS = {"real_10101": REAL_ROOT / "myo_readings_10101-1.npz",
             "real_10000_s2": REAL_ROOT / "myo_readings_10000-2.npz",
             "real_10000_s3": REAL_ROOT / "myo_readings_10000-3.npz",
             "real_R03": REAL_ROOT / "myo_readings_R03.npz",
-            "real_R40052_0": REAL_ROOT / "myo_readings_R40052-0.npz"}
-#: The sets confirmatory for the decoder as it is: added after its last design change (the rest
-#: gate of the sixth pass, frozen at commit 029c0d7) and used for no decision. The five NPZ sets
-#: before them were confirmatory for the fifth pass's decoder; the rest gate was then designed
-#: looking at them (10101 and 10101 session 2 above all), so they are design sets now.
-#: The seventh pass's recordings (folders ``03`` and ``40052-0`` of the data set's older
-#: ``_readings/`` layout, participants not named), registered here before the one run; the
-#: decoder was not changed in that pass (docs/gestures.md, "Seventh pass").
-SEVENTH = ("real_R03", "real_R40052_0")
-CONFIRMATORY = ("real_10101_s3", "real_19999_s3", "real_6666_left_s2", "real_10000_s2",
-                "real_10000_s3") + SEVENTH
+            "real_R40052_0": REAL_ROOT / "myo_readings_R40052-0.npz",
+            "real_12548_s1": REAL_ROOT / "myo_readings_12548-1.npz",
+            "real_12548_s2": REAL_ROOT / "myo_readings_12548-2.npz",
+            "real_12548_s3": REAL_ROOT / "myo_readings_12548-3.npz",
+            "real_40052_s1": REAL_ROOT / "myo_readings_40052-1.npz",
+            "real_40052_s2": REAL_ROOT / "myo_readings_40052-2.npz"}
+#: The sets confirmatory for the decoder as it is: added after its last design change (the
+#: eighth pass: no per-state covariances in the held-out choice, frozen at commit f49c211) and
+#: used for no decision -- participant 12548, new to the study, and two further sessions of
+#: 40052. Every earlier set is a design set of that change: the sixth pass's five and the
+#: seventh pass's two were confirmatory for the decoder frozen at 029c0d7 (docs/gestures.md
+#: keeps those results), and the eighth pass's change was chosen looking at all of them.
+CONFIRMATORY = ("real_12548_s1", "real_12548_s2", "real_12548_s3", "real_40052_s1", "real_40052_s2")
 #: figure labels of the sets (bar chart ticks, scale-panel titles)
 TICKS = {"synthetic": "synthetic\n1-min calibration",
          "synthetic_short_repeated": "synthetic stress\n(set-2-like) 15 s cal.,\nrepeated samples",
@@ -123,13 +127,18 @@ TICKS = {"synthetic": "synthetic\n1-min calibration",
          "real_6666_left": "real Myo, left arm\n(participant 6666)",
          "real_10101_s2": "real Myo\n(10101, session 2)",
          "real_19999_s2": "real Myo\n(19999, session 2)",
-         "real_10101_s3": "real Myo\n(10101, session 3,\nconfirmatory)",
-         "real_19999_s3": "real Myo\n(19999, session 3,\nconfirmatory)",
-         "real_6666_left_s2": "real, left arm\n(6666, session 2,\nconfirmatory)",
-         "real_10000_s2": "real Myo\n(10000, session 2,\nconfirmatory)",
-         "real_10000_s3": "real Myo\n(10000, session 3,\nconfirmatory)",
-         "real_R03": "real Myo\n(older folder 03,\nconfirmatory)",
-         "real_R40052_0": "real Myo\n(older folder 40052-0,\nconfirmatory)"}
+         "real_10101_s3": "real Myo\n(10101, session 3)",
+         "real_19999_s3": "real Myo\n(19999, session 3)",
+         "real_6666_left_s2": "real, left arm\n(6666, session 2)",
+         "real_10000_s2": "real Myo\n(10000, session 2)",
+         "real_10000_s3": "real Myo\n(10000, session 3)",
+         "real_R03": "real Myo\n(older folder 03)",
+         "real_R40052_0": "real Myo\n(older folder 40052-0)",
+         "real_12548_s1": "real Myo\n(12548, session 1,\nconfirmatory)",
+         "real_12548_s2": "real Myo\n(12548, session 2,\nconfirmatory)",
+         "real_12548_s3": "real Myo\n(12548, session 3,\nconfirmatory)",
+         "real_40052_s1": "real Myo\n(40052, session 1,\nconfirmatory)",
+         "real_40052_s2": "real Myo\n(40052, session 2,\nconfirmatory)"}
 
 
 def _synthetic_data(seed: int, live_seconds: float, short_repeated: bool):
@@ -366,8 +375,7 @@ def main(out_dir: str | Path = "paper_figs/decoder_accuracy", seed: int = 0,
         entry.update(_paired_difference(folds[entry["set"]]))
     pooled = [pooled_sets("real_all", list(REAL_SETS), folds),
               pooled_sets("real_design", [n for n in REAL_SETS if n not in CONFIRMATORY], folds),
-              pooled_sets("real_confirmatory", list(CONFIRMATORY), folds),
-              pooled_sets("real_seventh", list(SEVENTH), folds)]
+              pooled_sets("real_confirmatory", list(CONFIRMATORY), folds)]
     scale_rows = _scale_comparison(seed, n_seeds, live_seconds, scheduler, real, table,
                                    folds)
 
@@ -506,13 +514,14 @@ def _figure(folds, table, out, quick, save):
     fig.text(0.01, 0.005, "Paper's decoder: mean/std, diagonal, 1 s/0.2 s, Baum-Welch, "
              "untempered (as the paper describes it; its 1 s frames are not split by label "
              "changes).\nDefault (feature scale chosen on held-out repetitions of the "
-             "calibration; rest gate at the 0.9 quantile of its rest frames), per-window (the "
+             "calibration; tied or diagonal covariance; rest gate at the 0.9 quantile of its rest "
+             "frames), per-window (the "
              "same, unsmoothed) and the stress cases: our choices. LDA: log-variance, "
              "0.5 s/0.1 s, the same frames and labels.\nDotted line: 0.75. Spurious onset: a "
              "decoded gesture onset that is not the first detection of a true gesture (a "
              "command nobody gave).\nRight of the dashed line: the confirmatory recordings, "
-             "added after the decoder's last design change (the rest gate) and used for no "
-             "decision.", fontsize=7)
+             "added after the decoder's last design change (eighth pass: no per-state "
+             "covariances) and used for no decision.", fontsize=7)
     fig.tight_layout(rect=(0, 0.065, 1, 1))
     save(fig, out / "accuracy.png", dpi=110)
     plt.close(fig)
@@ -537,7 +546,7 @@ def _difference_figure(folds, table, pooled, out, quick, save):
     names = [t["set"] for t in table]
     labels = [TICKS.get(n, n) for n in names] + [
         "all real recordings\n(pooled folds)", "design recordings\n(pooled)",
-        "confirmatory\nrecordings (pooled)", "seventh pass's\nrecordings (pooled)"]
+        "confirmatory\nrecordings (pooled)"]
     entries = table + pooled
     fig, ax = plt.subplots(figsize=(max(13.0, 1.45 * len(entries)), 4.8))
     for x, entry in enumerate(entries):
@@ -563,7 +572,7 @@ def _difference_figure(folds, table, pooled, out, quick, save):
                  "folds, bars: +-1 standard error over folds; dots (left): folds"
                  + (" [quick]" if quick else ""), fontsize=10)
     fig.text(0.01, 0.01, "Right of the dashed line: confirmatory recordings (added after the "
-             "decoder's last design change, the rest gate; used for no decision). Pooled: every "
+             "decoder's last design change, the eighth pass's; used for no decision). Pooled: every "
              "fold of those recordings weighted equally, as issue 8's own table pools a public "
              "data set's folds over people (all are people of one public set;\nsession 2, 3 = "
              "the same person, band put on again). Two folds per recording make each bar crude; "

@@ -13,7 +13,6 @@ from studies.decoder_accuracy import (
     DECODERS,
     NPZ_SETS,
     REAL_SETS,
-    SEVENTH,
     SPURIOUS,
     _synthetic_fold,
     main,
@@ -29,7 +28,8 @@ def test_decoder_accuracy_study_quick(tmp_path):
     assert sets == {"synthetic", "synthetic_short_repeated", "real_60186", "real_10000",
                     "real_10101", "real_19999", "real_6666_left", "real_10101_s2",
                     "real_19999_s2", "real_10101_s3", "real_19999_s3", "real_6666_left_s2",
-                    "real_10000_s2", "real_10000_s3", "real_R03", "real_R40052_0"}
+                    "real_10000_s2", "real_10000_s3", "real_R03", "real_R40052_0",
+                    "real_12548_s1", "real_12548_s2", "real_12548_s3", "real_40052_s1", "real_40052_s2"}
     for entry in summary["table"]:
         rows = [r for r in folds if r["set"] == entry["set"]]
         assert entry["folds"] == len(rows)
@@ -54,8 +54,6 @@ def test_decoder_accuracy_study_quick(tmp_path):
     assert pooled["real_confirmatory"]["sets"].split() == list(CONFIRMATORY)
     assert pooled["real_design"]["sets"].split() == [s for s in REAL_SETS if s not in CONFIRMATORY]
     assert set(CONFIRMATORY) <= set(NPZ_SETS)
-    assert pooled["real_seventh"]["sets"].split() == list(SEVENTH)
-    assert set(SEVENTH) <= set(CONFIRMATORY)
     groups = [(e, [e["set"]]) for e in summary["table"]] + [
         (p, p["sets"].split()) for p in summary["pooled"]]
     for entry, members in groups:
