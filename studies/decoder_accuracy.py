@@ -598,11 +598,16 @@ def _scale_figure(rows, table, out, quick, save):
               "real_6666_left": "real, left arm (6666)",
               "real_10101_s2": "real (10101 session 2)",
               "real_19999_s2": "real (19999 session 2)",
-              "real_10101_s3": "real (10101 session 3, conf.)",
-              "real_19999_s3": "real (19999 session 3, conf.)",
-              "real_6666_left_s2": "left arm (6666 s. 2, conf.)",
-              "real_10000_s2": "real (10000 session 2, conf.)",
-              "real_10000_s3": "real (10000 session 3, conf.)"}
+              "real_10101_s3": "real (10101 session 3)",
+              "real_19999_s3": "real (19999 session 3)",
+              "real_6666_left_s2": "left arm (6666 session 2)",
+              "real_10000_s2": "real (10000 session 2)",
+              "real_10000_s3": "real (10000 session 3)",
+              "real_R03": "real (older folder 03)",
+              "real_R40052_0": "real (older folder 40052-0)",
+              **{f"real_{p}_s{k}": f"real ({p} session {k}, conf.)"
+                 for p, k in (("12548", 1), ("12548", 2), ("12548", 3), ("40052", 1),
+                              ("40052", 2))}}
     ncols = min(len(names), 4 if len(names) <= 8 else 5)
     nrows = -(-len(names) // ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(3.3 * ncols, 4.0 * nrows), squeeze=False)
