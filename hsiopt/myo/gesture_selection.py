@@ -51,9 +51,9 @@ N_STATES = len(GESTURES)
 COVARIANCE_TYPES = ("tied", "full", "diag")
 #: The covariance candidates of ``covariance_type="auto"`` (eighth pass, ours): one covariance
 #: per state (``"full"``) is left out of the held-out choice. With one repetition of each
-#: gesture to fit on, its 36 parameters per state overfit, and the half-repetition folds of a
-#: short calibration do not see it (issue 8; docs/gestures.md, "Eighth pass"). It is still
-#: available as an explicit ``covariance_type``.
+#: gesture to fit on, its 36 (8 features) to 136 (16) parameters per state overfit, and the
+#: half-repetition folds of a short calibration do not see it (issue 8; docs/gestures.md,
+#: "Eighth pass"). It is still available as an explicit ``covariance_type``.
 AUTO_COVARIANCE_TYPES = ("tied", "diag")
 SHRINKAGE_METHODS = ("ledoit_wolf", "oas")
 #: Self-transition candidates; 1/5 is the uniform matrix = the per-window classifier.
